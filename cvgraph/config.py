@@ -1,0 +1,184 @@
+"""Configuration: YAML presets merged strictly into dataclasses.
+
+Unknown keys and wrongly typed values are errors that name the file and key;
+``--set a.b=value`` overrides are parsed as YAML scalars. The defaults here are
+the paper's (``configs/paper.yaml`` spells them out).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import CvgraphError
+
+
+@dataclass
+class FilterConfig:
+    """Particle filter settings shared by PPF and CAPF."""
+
+    n_particles: int = 200
+    resampler: str = "sus"
+    resample_below_ess: float | None = None  # None: resample every step
+
+
+@dataclass
+class StartConfig:
+    """How every method is started."""
+
+    mode: str = "known"  # known | unknown
+    sigma: float = 4.0  # m, known start
+    unknown_k: int = 20
+    unknown_sigma: float = 9.0  # m, around the first query's fix
+
+
+@dataclass
+class OdometryConfig:
+    """The paper's noisy-velocity odometry."""
+
+    sigma: float = 1.0  # m per step, each axis
+
+
+@dataclass
+class PPFConfig:
+    """Prediction-based particle filter."""
+
+    k: int = 20
+    sigma_o: list[float] = field(default_factory=lambda: [3.0, 3.0])
+    sigma_o_is: str = "variance"  # variance | std: how to read sigma_o
+    bandwidth: float = 20.0  # m, mean-shift window (the paper does not give it)
+    min_support: int = 1
+    gate: float | None = None
+
+    def sigma_o_cov(self) -> list[list[float]]:
+        """Σo as a 2×2 covariance in m², whichever way ``sigma_o`` is read."""
+        if len(self.sigma_o) != 2:
+            raise CvgraphError(f"ppf.sigma_o: expected two values, got {self.sigma_o}")
+        diag = (
+            [s * s for s in self.sigma_o] if self.sigma_o_is == "std" else self.sigma_o
+        )
+        return [[diag[0], 0.0], [0.0, diag[1]]]
+
+
+@dataclass
+class CAPFConfig:
+    """Compare-all particle filter."""
+
+    max_reach: float | None = None  # m; None: every particle has a nearest image
+
+
+@dataclass
+class Config:
+    """The whole resolved configuration."""
+
+    seed: int = 0
+    runs: int = 5
+    filter: FilterConfig = field(default_factory=FilterConfig)
+    start: StartConfig = field(default_factory=StartConfig)
+    odometry: OdometryConfig = field(default_factory=OdometryConfig)
+    ppf: PPFConfig = field(default_factory=PPFConfig)
+    capf: CAPFConfig = field(default_factory=CAPFConfig)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain nested dict (for YAML/JSON)."""
+        return dataclasses.asdict(self)
+
+
+_CHOICES = {
+    "filter.resampler": ("sus", "systematic", "stratified", "residual", "multinomial"),
+    "start.mode": ("known", "unknown"),
+    "ppf.sigma_o_is": ("variance", "std"),
+}
+
+
+def _coerce(value: Any, hint: Any, where: str) -> Any:
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _coerce(value, inner[0], where)
+    if origin is list:
+        if not isinstance(value, list):
+            raise CvgraphError(f"{where}: expected a list, got {value!r}")
+        return [_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value)]
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise CvgraphError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise CvgraphError(f"{where}: expected an integer, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise CvgraphError(f"{where}: expected a number, got {value!r}")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise CvgraphError(f"{where}: expected a string, got {value!r}")
+        return value
+    raise CvgraphError(f"{where}: unsupported config type {hint}")  # pragma: no cover
+
+
+def _merge(obj: Any, data: Any, where: str, source: str) -> None:
+    if not isinstance(data, dict):
+        raise CvgraphError(f"{source}: '{where or 'top level'}' must be a mapping")
+    hints = typing.get_type_hints(type(obj))
+    names = {f.name for f in dataclasses.fields(obj)}
+    for key, value in data.items():
+        path = f"{where}.{key}" if where else str(key)
+        if key not in names:
+            known = ", ".join(sorted(names))
+            raise CvgraphError(f"{source}: unknown key '{path}' (known here: {known})")
+        current = getattr(obj, key)
+        if dataclasses.is_dataclass(current):
+            _merge(current, value, path, source)
+            continue
+        coerced = _coerce(value, hints[key], f"{source}: {path}")
+        if path in _CHOICES and coerced not in _CHOICES[path]:
+            options = ", ".join(_CHOICES[path])
+            raise CvgraphError(
+                f"{source}: {path} must be one of {options}, got {value!r}"
+            )
+        setattr(obj, key, coerced)
+
+
+def parse_override(text: str) -> dict[str, Any]:
+    """``a.b=value`` as the nested dict ``{"a": {"b": value}}``."""
+    if "=" not in text:
+        raise CvgraphError(f"--set {text!r}: expected key=value")
+    key, raw = text.split("=", 1)
+    if not key or any(not part for part in key.split(".")):
+        raise CvgraphError(f"--set {text!r}: empty key")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as exc:
+        raise CvgraphError(f"--set {text!r}: cannot parse value ({exc})") from None
+    for part in reversed(key.split(".")):
+        value = {part: value}
+    return value
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] = ()) -> Config:
+    """Defaults, then the YAML file ``path``, then each ``key=value`` override."""
+    cfg = Config()
+    if path is not None:
+        p = Path(path)
+        try:
+            data = yaml.safe_load(p.read_text())
+        except FileNotFoundError:
+            raise CvgraphError(f"config {p}: file not found") from None
+        except yaml.YAMLError as exc:
+            raise CvgraphError(f"config {p}: not valid YAML ({exc})") from None
+        _merge(cfg, data or {}, "", f"config {p}")
+    for text in overrides:
+        _merge(cfg, parse_override(text), "", f"--set {text}")
+    return cfg

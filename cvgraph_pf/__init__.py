@@ -1,0 +1,37 @@
+"""cvgraph_pf — the particle filter of Dixit, Verma & Tokekar for cross-view
+localisation (PPF and CAPF), standalone: numpy, scipy and scikit-learn only."""
+
+from .aerial_map import AerialMap
+from .contract import Estimator
+from .errors import CvgraphError
+from .evidence import DescriptorEvidence, Evidence
+from .filter import ParticleFilter, prior_from_query
+from .fixes import Fix, cluster_fixes, mean_shift
+from .likelihoods import CAPF, PPF, Likelihood, Update
+from .resampling import RESAMPLERS, ess, get_resampler
+from .state import Belief, Gaussian, Motion
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "CAPF",
+    "PPF",
+    "RESAMPLERS",
+    "AerialMap",
+    "Belief",
+    "CvgraphError",
+    "DescriptorEvidence",
+    "Estimator",
+    "Evidence",
+    "Fix",
+    "Gaussian",
+    "Likelihood",
+    "Motion",
+    "ParticleFilter",
+    "Update",
+    "cluster_fixes",
+    "ess",
+    "get_resampler",
+    "mean_shift",
+    "prior_from_query",
+]

@@ -1,0 +1,81 @@
+"""The geotagged aerial database: positions, descriptors and a spatial index."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ._validate import check_finite, float_array
+from .errors import CvgraphError
+
+
+class AerialMap:
+    """Geotags ``xy (N, 2)`` in metres and descriptors ``(N, D)``, one row per image.
+
+    Descriptors keep their floating dtype (float32 is the norm); distances are
+    accumulated in that dtype and returned as float64. A KD-tree over the geotags
+    answers "which aerial image is nearest to each of these points".
+    """
+
+    def __init__(self, xy: object, descriptors: object) -> None:
+        xy_arr = float_array(xy, "AerialMap.xy", ndim=2)
+        if xy_arr.shape[1] != 2 or xy_arr.shape[0] == 0:
+            raise CvgraphError(
+                f"AerialMap.xy: expected shape (N, 2) with N ≥ 1, got {xy_arr.shape}"
+            )
+        desc = np.asarray(descriptors)
+        if not np.issubdtype(desc.dtype, np.floating):
+            raise CvgraphError(
+                f"AerialMap.descriptors: expected a float array, got dtype {desc.dtype}"
+            )
+        if desc.ndim != 2 or desc.shape[1] == 0:
+            raise CvgraphError(
+                f"AerialMap.descriptors: expected shape (N, D), got {desc.shape}"
+            )
+        if desc.shape[0] != xy_arr.shape[0]:
+            raise CvgraphError(
+                f"AerialMap: {xy_arr.shape[0]} geotags but {desc.shape[0]} descriptors"
+            )
+        check_finite(desc, "AerialMap.descriptors")
+        if desc.dtype not in (np.float32, np.float64):
+            desc = desc.astype(np.float32)
+        self.xy = np.ascontiguousarray(xy_arr)
+        self.descriptors = np.ascontiguousarray(desc)
+        self.xy.setflags(write=False)
+        self.descriptors.setflags(write=False)
+        self.sq_norms = np.einsum(
+            "ij,ij->i", self.descriptors, self.descriptors, dtype=np.float64
+        )
+        self._tree = cKDTree(self.xy)
+
+    def __len__(self) -> int:
+        return self.xy.shape[0]
+
+    def __repr__(self) -> str:
+        return f"AerialMap(N={len(self)}, D={self.dim}, dtype={self.descriptors.dtype})"
+
+    @property
+    def dim(self) -> int:
+        """Descriptor dimension D."""
+        return self.descriptors.shape[1]
+
+    def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Index of the aerial image nearest each point ``(M, 2)``, and its distance."""
+        dist, idx = self._tree.query(points)
+        return idx, dist
+
+    def within(self, point: np.ndarray, radius: float) -> np.ndarray:
+        """Indices of the aerial images within ``radius`` metres of ``point``."""
+        return np.asarray(self._tree.query_ball_point(point, radius), dtype=np.intp)
+
+    def check_query(self, q: object, name: str = "query") -> np.ndarray:
+        """``q`` as a 1-D descriptor of this map's dimension (NaN allowed: the filter
+        treats a NaN query as a step without evidence)."""
+        arr = np.asarray(q)
+        if not np.issubdtype(arr.dtype, np.floating):
+            raise CvgraphError(f"{name}: expected a float descriptor, got {arr.dtype}")
+        if arr.shape != (self.dim,):
+            raise CvgraphError(
+                f"{name}: expected a descriptor of shape ({self.dim},), got {arr.shape}"
+            )
+        return arr

@@ -1,0 +1,21 @@
+"""The estimator contract every localiser in cvgraph meets (DESIGN.md)."""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+from .state import Belief, Gaussian, Motion
+
+
+@runtime_checkable
+class Estimator(Protocol):
+    """Start from a prior, then one belief per step.
+
+    ``evidence`` is a query descriptor, an ``Evidence`` object, or None for a
+    step without a cross-view query; ``motion`` is None for a step without
+    odometry (the first image of a drive, for instance).
+    """
+
+    def start(self, prior: Gaussian) -> Belief: ...
+
+    def step(self, motion: Motion | None, evidence: object) -> Belief: ...

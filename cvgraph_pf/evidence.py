@@ -1,0 +1,132 @@
+"""Per-step cross-view evidence: what an estimator may ask of the matcher.
+
+An estimator never sees the descriptor matrix directly; it asks an ``Evidence``
+object for distances to chosen aerial images, the top-k retrievals, or position
+fixes. ``DescriptorEvidence`` answers from one query descriptor and an
+``AerialMap``, computing lazily and memoising, so several estimators sharing one
+object never repeat work. ``cvgraph.evidence`` provides a FAISS-backed one.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from .aerial_map import AerialMap
+from .errors import CvgraphError
+from .fixes import Fix, cluster_fixes
+
+
+@runtime_checkable
+class Evidence(Protocol):
+    """The questions an estimator may ask about one step's query image."""
+
+    @property
+    def valid(self) -> bool:
+        """False when the query carries no usable information (e.g. NaN)."""
+        ...
+
+    def distances(self, indices: np.ndarray) -> np.ndarray:
+        """L2 descriptor distances from the query to aerial images ``indices``."""
+        ...
+
+    def top_k(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """The ``k`` nearest aerial images: ``(indices, distances)``, nearest first."""
+        ...
+
+    def fixes(self, k: int, bandwidth: float) -> tuple[Fix, ...]:
+        """Mean-shift fixes from the top-``k`` geotags, largest cluster first."""
+        ...
+
+
+class DescriptorEvidence:
+    """Evidence from one query descriptor against an ``AerialMap``.
+
+    ``distances`` touches only the rows it is asked for; ``top_k`` computes the
+    distances to every aerial image once and keeps them. Ties in ``top_k`` are
+    broken by aerial index, so the answer is deterministic.
+    """
+
+    def __init__(self, aerial_map: AerialMap, query: object) -> None:
+        q = aerial_map.check_query(query)
+        self.aerial_map = aerial_map
+        self.valid = bool(np.isfinite(q).all())
+        self._q = np.ascontiguousarray(q, dtype=aerial_map.descriptors.dtype)
+        self._q_sq = float(np.dot(q.astype(np.float64), q.astype(np.float64)))
+        self._dist = np.full(len(aerial_map), np.nan)
+        self._all = False
+        self._top: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._fixes: dict[tuple[int, float, str], tuple[Fix, ...]] = {}
+
+    def _require_valid(self) -> None:
+        if not self.valid:
+            raise CvgraphError("evidence: the query descriptor is not finite")
+
+    def _compute(self, rows: np.ndarray) -> np.ndarray:
+        amap = self.aerial_map
+        dots = (amap.descriptors[rows] @ self._q).astype(np.float64)
+        sq = amap.sq_norms[rows] + self._q_sq - 2.0 * dots
+        return np.sqrt(np.clip(sq, 0.0, None))
+
+    def distances(self, indices: np.ndarray) -> np.ndarray:
+        self._require_valid()
+        idx = np.asarray(indices, dtype=np.intp)
+        if not self._all:
+            cached = self._dist[idx]
+            missing = np.isnan(cached)
+            if missing.any():
+                rows = np.unique(idx[missing])
+                self._dist[rows] = self._compute(rows)
+                return self._dist[idx]
+            return cached
+        return self._dist[idx]
+
+    def all_distances(self) -> np.ndarray:
+        """Distances to every aerial image (computed once)."""
+        self._require_valid()
+        if not self._all:
+            self._dist = self._compute(slice(None))
+            self._all = True
+        return self._dist
+
+    def top_k(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        if k in self._top:
+            return self._top[k]
+        n = len(self.aerial_map)
+        if not 1 <= k <= n:
+            raise CvgraphError(f"top_k: k must be in 1..{n} (the map size), got {k}")
+        d = self.all_distances()
+        part = np.argpartition(d, k - 1)[:k] if k < n else np.arange(n)
+        # Include every image tied with the k-th, then order by (distance, index).
+        kth = d[part].max()
+        candidates = np.flatnonzero(d <= kth)
+        order = np.lexsort((candidates, d[candidates]))[:k]
+        idx = candidates[order]
+        self._top[k] = (idx, d[idx])
+        return self._top[k]
+
+    def fixes(
+        self, k: int, bandwidth: float, backend: str = "numpy"
+    ) -> tuple[Fix, ...]:
+        key = (k, float(bandwidth), backend)
+        if key not in self._fixes:
+            idx, _ = self.top_k(k)
+            self._fixes[key] = cluster_fixes(
+                self.aerial_map.xy[idx], bandwidth, indices=idx, backend=backend
+            )
+        return self._fixes[key]
+
+
+def as_evidence(aerial_map: AerialMap, q: object) -> Evidence | None:
+    """A raw descriptor wrapped in ``DescriptorEvidence``; Evidence and None as is."""
+    if q is None:
+        return None
+    if isinstance(q, (np.ndarray, list, tuple)):
+        return DescriptorEvidence(aerial_map, q)
+    if isinstance(q, Evidence):
+        return q
+    raise CvgraphError(
+        f"evidence: expected a descriptor array, an Evidence object or None, "
+        f"got {type(q).__name__}"
+    )

@@ -1,0 +1,137 @@
+"""The paper's two ways of weighting particles with cross-view evidence."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ._validate import covariance2, float_array, positive, positive_int
+from .aerial_map import AerialMap
+from .errors import CvgraphError
+from .evidence import Evidence
+from .fixes import Fix
+
+
+@dataclass(frozen=True, eq=False)
+class Update:
+    """A likelihood's answer for one step.
+
+    ``log_w (M,)`` holds the log-likelihood of each particle (up to a constant),
+    or None when the evidence says nothing this step, with ``reason`` saying why.
+    ``fix`` is the position fix used, for likelihoods that use one.
+    """
+
+    log_w: np.ndarray | None
+    fix: Fix | None = None
+    reason: str | None = None
+
+
+class Likelihood(Protocol):
+    """Weights particles ``(M, 2)`` given one step's evidence."""
+
+    def log_likelihood(
+        self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
+    ) -> Update: ...
+
+
+def measurement_cov(sigma_o: object) -> np.ndarray:
+    """Σo from a scalar variance, two diagonal variances, or a 2×2 matrix (m²)."""
+    arr = float_array(sigma_o, "PPF sigma_o")
+    if arr.ndim == 0:
+        arr = np.eye(2) * positive(float(arr), "PPF sigma_o")
+    elif arr.shape == (2,):
+        arr = np.diag(arr)
+    cov = covariance2(arr, "PPF sigma_o")
+    if np.linalg.eigvalsh(cov)[0] <= 0:
+        raise CvgraphError("PPF sigma_o: must be positive definite")
+    return cov
+
+
+class PPF:
+    """Prediction-based weighting: ``w_i ∝ exp(-½ (z − p_i)ᵀ Σo⁻¹ (z − p_i))``.
+
+    ``z`` is the mean of the largest mean-shift cluster of the top-``k`` geotags.
+    ``sigma_o`` is Σo in m² (the paper's diag(3, 3) read as variances).
+    Options beyond the paper, off by default: ``min_support`` rejects a fix whose
+    cluster has fewer members; ``gate`` rejects a fix more than ``gate``
+    Mahalanobis units from every particle. A rejected fix leaves the step to
+    prediction alone. ``last_fix`` is the fix of the latest call.
+    """
+
+    def __init__(
+        self,
+        k: int = 20,
+        sigma_o: object = 3.0,
+        bandwidth: float = 20.0,
+        min_support: int = 1,
+        gate: float | None = None,
+        backend: str = "numpy",
+    ) -> None:
+        self.k = positive_int(k, "PPF k")
+        self.sigma_o = measurement_cov(sigma_o)
+        self.bandwidth = positive(bandwidth, "PPF bandwidth")
+        self.min_support = positive_int(min_support, "PPF min_support")
+        self.gate = None if gate is None else positive(gate, "PPF gate")
+        self.backend = backend
+        self._info = np.linalg.inv(self.sigma_o)
+        self.last_fix: Fix | None = None
+
+    def __repr__(self) -> str:
+        return (
+            f"PPF(k={self.k}, sigma_o={self.sigma_o.tolist()}, "
+            f"bandwidth={self.bandwidth}, min_support={self.min_support}, "
+            f"gate={self.gate})"
+        )
+
+    def log_likelihood(
+        self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
+    ) -> Update:
+        k = min(self.k, len(aerial_map))
+        fix = evidence.fixes(k, self.bandwidth)[0]
+        self.last_fix = fix
+        if fix.support < self.min_support:
+            return Update(
+                None, fix, f"largest cluster has {fix.support} < {self.min_support}"
+            )
+        r = particles - fix.mean
+        a, b, c = self._info[0, 0], self._info[0, 1], self._info[1, 1]
+        maha2 = a * r[:, 0] ** 2 + 2.0 * b * r[:, 0] * r[:, 1] + c * r[:, 1] ** 2
+        if self.gate is not None and maha2.min() > self.gate**2:
+            return Update(
+                None, fix, f"fix outside the {self.gate}σ gate of all particles"
+            )
+        return Update(-0.5 * maha2, fix)
+
+
+class CAPF:
+    """Compare-all weighting: ``w_i ∝ 1 / ‖I_q − I_i‖₂``, with ``I_i`` the
+    descriptor of the aerial image whose geotag is nearest particle ``i``.
+
+    A distance of exactly zero is clipped to ``eps`` so the weight stays finite.
+    ``max_reach`` (m, off by default) gives zero weight to a particle whose
+    nearest aerial image is farther than that: it stands outside the map.
+    """
+
+    def __init__(self, max_reach: float | None = None, eps: float = 1e-12) -> None:
+        self.max_reach = (
+            None if max_reach is None else positive(max_reach, "CAPF max_reach")
+        )
+        self.eps = positive(eps, "CAPF eps")
+
+    def __repr__(self) -> str:
+        return f"CAPF(max_reach={self.max_reach})"
+
+    def log_likelihood(
+        self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
+    ) -> Update:
+        idx, metres = aerial_map.nearest(particles)
+        if self.max_reach is not None:
+            near = metres <= self.max_reach
+            if not near.any():
+                return Update(None, None, f"no aerial image within {self.max_reach} m")
+            log_w = np.full(len(particles), -np.inf)
+            log_w[near] = -np.log(np.maximum(evidence.distances(idx[near]), self.eps))
+            return Update(log_w)
+        return Update(-np.log(np.maximum(evidence.distances(idx), self.eps)))

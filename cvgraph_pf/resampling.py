@@ -1,0 +1,118 @@
+"""Resampling schemes, registered by name, and the effective sample size.
+
+Every scheme takes normalised-or-not weights ``(M,)`` and a generator and
+returns ``n`` (default M) ancestor indices. The cumulative sum is normalised with
+its last element forced to exactly 1, and positions are kept strictly below 1,
+so round-off can never index past the last particle.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from .errors import CvgraphError
+
+_BELOW_ONE = np.nextafter(1.0, 0.0)
+
+Resampler = Callable[..., np.ndarray]
+
+
+def _normalised(weights: object) -> np.ndarray:
+    w = np.asarray(weights, dtype=np.float64)
+    if w.ndim != 1 or w.size == 0:
+        raise CvgraphError(f"weights: expected a non-empty 1-D array, got {w.shape}")
+    if not np.isfinite(w).all() or (w < 0).any():
+        raise CvgraphError("weights: every weight must be finite and ≥ 0")
+    total = w.sum()
+    if total <= 0:
+        raise CvgraphError("weights: all weights are zero")
+    return w / total
+
+
+def _cumulative(w: np.ndarray) -> np.ndarray:
+    cs = np.cumsum(w)
+    cs /= cs[-1]
+    cs[-1] = 1.0
+    return cs
+
+
+def _pick(cs: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    np.minimum(positions, _BELOW_ONE, out=positions)
+    return np.searchsorted(cs, positions, side="right")
+
+
+def sus(weights: object, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+    """Stochastic universal sampling (Baker 1987): one offset, ``n`` equal strides.
+
+    Particle i gets ⌊n·wᵢ⌋ or ⌈n·wᵢ⌉ copies, never anything else.
+    """
+    w = _normalised(weights)
+    n = w.size if n is None else n
+    positions = (rng.random() + np.arange(n)) / n
+    return _pick(_cumulative(w), positions)
+
+
+# Systematic resampling (Kitagawa 1996) is the same scheme as SUS under another
+# name; both names are kept so configs from either literature read naturally.
+systematic = sus
+
+
+def stratified(
+    weights: object, rng: np.random.Generator, n: int | None = None
+) -> np.ndarray:
+    """One uniform draw inside each of ``n`` equal strata."""
+    w = _normalised(weights)
+    n = w.size if n is None else n
+    positions = (rng.random(n) + np.arange(n)) / n
+    return _pick(_cumulative(w), positions)
+
+
+def multinomial(
+    weights: object, rng: np.random.Generator, n: int | None = None
+) -> np.ndarray:
+    """``n`` independent draws (returned in ascending index order)."""
+    w = _normalised(weights)
+    n = w.size if n is None else n
+    return _pick(_cumulative(w), np.sort(rng.random(n)))
+
+
+def residual(
+    weights: object, rng: np.random.Generator, n: int | None = None
+) -> np.ndarray:
+    """⌊n·wᵢ⌋ copies of each particle, the remainder drawn multinomially."""
+    w = _normalised(weights)
+    n = w.size if n is None else n
+    scaled = n * w
+    copies = np.floor(scaled).astype(np.intp)
+    rest = n - int(copies.sum())
+    fixed = np.repeat(np.arange(w.size), copies)
+    if rest == 0:
+        return fixed
+    extra = multinomial(scaled - copies, rng, rest)
+    return np.sort(np.concatenate([fixed, extra]))
+
+
+RESAMPLERS: dict[str, Resampler] = {
+    "sus": sus,
+    "systematic": systematic,
+    "stratified": stratified,
+    "residual": residual,
+    "multinomial": multinomial,
+}
+
+
+def get_resampler(name: str) -> Resampler:
+    """The resampler registered as ``name``."""
+    try:
+        return RESAMPLERS[name]
+    except KeyError:
+        known = ", ".join(RESAMPLERS)
+        raise CvgraphError(f"resampler: unknown '{name}' (known: {known})") from None
+
+
+def ess(weights: object) -> float:
+    """Effective sample size ``1 / Σ wᵢ²`` of the normalised weights."""
+    w = _normalised(weights)
+    return float(1.0 / np.dot(w, w))

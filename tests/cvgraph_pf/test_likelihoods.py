@@ -1,0 +1,117 @@
+import numpy as np
+import pytest
+
+from cvgraph_pf import (
+    CAPF,
+    PPF,
+    AerialMap,
+    CvgraphError,
+    DescriptorEvidence,
+    ParticleFilter,
+)
+
+
+@pytest.fixture
+def three_plus_outlier():
+    xy = np.array([[0.0, 0.0], [2.0, 0.0], [0.0, 2.0], [500.0, 500.0]])
+    desc = np.array(
+        [[1.0, 0.0, 0.0], [0.9, 0.1, 0.0], [0.8, 0.2, 0.0], [0.0, 0.0, 1.0]]
+    )
+    return AerialMap(xy, desc)
+
+
+def test_ppf_weights_are_the_papers_gaussian(three_plus_outlier):
+    amap = three_plus_outlier
+    sigma_o = np.array([[3.0, 1.0], [1.0, 2.0]])
+    ppf = PPF(k=4, sigma_o=sigma_o, bandwidth=10.0)
+    particles = np.array([[0.0, 0.0], [1.0, 1.0], [3.0, -1.0], [-4.0, 6.0]])
+    pf = ParticleFilter(amap, ppf, n_particles=4, rng=0)
+    pf.set_particles(particles)
+    q = np.array([1.0, 0.05, 0.0])
+    pf.update(q)
+
+    z = np.array([2.0, 2.0]) / 3.0  # mean of the three clustered geotags
+    r = z - particles
+    expected = np.exp(-0.5 * np.einsum("ij,jk,ik->i", r, np.linalg.inv(sigma_o), r))
+    np.testing.assert_allclose(pf.weights, expected / expected.sum(), rtol=1e-12)
+    np.testing.assert_allclose(ppf.last_fix.mean, z)
+    assert ppf.last_fix.support == 3
+    assert pf.estimate().fix is ppf.last_fix
+
+
+def test_ppf_log_likelihood_is_exact(three_plus_outlier):
+    ppf = PPF(k=4, sigma_o=[3.0, 3.0], bandwidth=10.0)
+    particles = np.array([[1.0, 2.0], [-3.0, 0.5]])
+    ev = DescriptorEvidence(three_plus_outlier, np.array([1.0, 0.0, 0.0]))
+    upd = ppf.log_likelihood(particles, ev, three_plus_outlier)
+    r = particles - np.array([2.0, 2.0]) / 3.0
+    np.testing.assert_allclose(upd.log_w, -0.5 * (r**2).sum(axis=1) / 3.0)
+
+
+def test_capf_weights_are_inverse_descriptor_distance():
+    xy = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0]])
+    desc = np.array([[1.0, 0.0, 0.0], [0.6, 0.8, 0.0], [0.0, 0.0, 1.0]])
+    amap = AerialMap(xy, desc)
+    q = np.array([0.8, 0.6, 0.0])
+    particles = np.array([[1.0, 0.0], [9.0, 1.0], [11.0, 0.0], [30.0, 0.0]])
+    pf = ParticleFilter(amap, CAPF(), n_particles=4, rng=0)
+    pf.set_particles(particles)
+    pf.update(q)
+    nearest = [0, 1, 1, 2]
+    inv_d = 1.0 / np.linalg.norm(q - desc[nearest], axis=1)
+    np.testing.assert_allclose(pf.weights, inv_d / inv_d.sum(), rtol=1e-12)
+
+
+def test_capf_float32_descriptors_agree_with_direct_norm():
+    rng = np.random.default_rng(0)
+    desc = rng.normal(size=(50, 256)).astype(np.float32)
+    desc /= np.linalg.norm(desc, axis=1, keepdims=True)
+    amap = AerialMap(rng.uniform(0, 100, (50, 2)), desc)
+    q = desc[7] + rng.normal(0, 0.3, 256).astype(np.float32)
+    idx = np.arange(50)
+    got = DescriptorEvidence(amap, q).distances(idx)
+    want = np.linalg.norm(desc.astype(np.float64) - q.astype(np.float64), axis=1)
+    np.testing.assert_allclose(got, want, rtol=1e-5)
+
+
+def test_capf_exact_match_is_finite_and_dominant():
+    amap = AerialMap(np.array([[0.0, 0.0], [10.0, 0.0]]), np.eye(2))
+    pf = ParticleFilter(amap, CAPF(), n_particles=2, rng=0)
+    pf.set_particles(np.array([[0.0, 0.0], [10.0, 0.0]]))
+    pf.update(np.array([1.0, 0.0]))
+    assert np.isfinite(pf.weights).all()
+    assert pf.weights[0] > 1 - 1e-9
+
+
+def test_capf_max_reach_zeroes_particles_off_the_map():
+    amap = AerialMap(np.array([[0.0, 0.0], [10.0, 0.0]]), np.eye(2))
+    pf = ParticleFilter(amap, CAPF(max_reach=5.0), n_particles=3, rng=0)
+    pf.set_particles(np.array([[1.0, 0.0], [9.0, 0.0], [10.0, 40.0]]))
+    pf.update(np.array([0.3, 0.7]))
+    assert pf.weights[2] == 0.0
+    d = np.linalg.norm(np.array([0.3, 0.7]) - np.eye(2), axis=1)
+    np.testing.assert_allclose(pf.weights[:2], (1 / d) / (1 / d).sum())
+
+
+def test_top_k_orders_ties_by_index():
+    desc = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 0.0], [0.0, 1.0], [1.0, 0.0]])
+    amap = AerialMap(np.arange(10.0).reshape(5, 2), desc)
+    idx, d = DescriptorEvidence(amap, np.array([1.0, 0.0])).top_k(4)
+    assert idx.tolist() == [0, 2, 4, 1]
+    np.testing.assert_allclose(d, [0, 0, 0, np.sqrt(2)], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda: PPF(k=0), "PPF k"),
+        (lambda: PPF(sigma_o=[[1.0, 2.0], [2.0, 1.0]]), "semi-definite"),
+        (lambda: PPF(sigma_o=[0.0, 1.0]), "positive definite"),
+        (lambda: PPF(bandwidth=-1), "bandwidth"),
+        (lambda: PPF(gate=0), "gate"),
+        (lambda: CAPF(max_reach=float("nan")), "max_reach"),
+    ],
+)
+def test_bad_settings_are_named(make, message):
+    with pytest.raises(CvgraphError, match=message):
+        make()

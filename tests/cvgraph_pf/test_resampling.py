@@ -1,0 +1,113 @@
+import numpy as np
+import pytest
+
+from cvgraph_pf import CvgraphError, ess, get_resampler
+from cvgraph_pf.resampling import RESAMPLERS, residual, stratified, sus, systematic
+
+
+def _weight_cases(rng, n_cases):
+    for i in range(n_cases):
+        m = int(rng.choice([1, 2, 7, 50, 200]))
+        alpha = float(rng.choice([0.05, 1.0, 20.0]))
+        w = rng.dirichlet(np.full(m, alpha))
+        if m > 2 and i % 3 == 0:
+            w[rng.integers(m)] = 0.0  # a dead particle
+            w /= w.sum()
+        yield w
+
+
+def test_sus_copies_are_floor_or_ceil_of_m_times_w():
+    rng = np.random.default_rng(0)
+    for w in _weight_cases(rng, 3000):
+        m = w.size
+        counts = np.bincount(sus(w, rng), minlength=m)
+        expected = m * w
+        assert counts.sum() == m
+        assert (counts >= np.floor(expected - 1e-9)).all()
+        assert (counts <= np.ceil(expected + 1e-9)).all()
+
+
+def test_systematic_is_sus():
+    w = np.array([0.1, 0.5, 0.4])
+    a = sus(w, np.random.default_rng(3))
+    b = systematic(w, np.random.default_rng(3))
+    assert (a == b).all()
+
+
+@pytest.mark.parametrize("name", sorted(RESAMPLERS))
+def test_every_scheme_is_unbiased(name):
+    # E[copies_i] = M w_i. The multinomial standard error bounds every scheme's.
+    rng = np.random.default_rng(1)
+    w = np.array([0.002, 0.05, 0.148, 0.3, 0.0, 0.5])
+    m, draws = w.size, 4000
+    counts = np.zeros(m)
+    for _ in range(draws):
+        counts += np.bincount(get_resampler(name)(w, rng), minlength=m)
+    mean = counts / draws
+    se = np.sqrt(m * w * (1 - w) / draws)
+    assert np.all(np.abs(mean - m * w) <= 5 * se + 1e-12)
+    assert counts[4] == 0  # a zero-weight particle is never drawn
+
+
+def test_residual_keeps_the_deterministic_copies():
+    rng = np.random.default_rng(2)
+    for w in _weight_cases(rng, 500):
+        counts = np.bincount(residual(w, rng), minlength=w.size)
+        assert (counts >= np.floor(w.size * w - 1e-9)).all()
+        assert counts.sum() == w.size
+
+
+def test_stratified_stays_within_one_of_the_expectation():
+    rng = np.random.default_rng(3)
+    for w in _weight_cases(rng, 500):
+        counts = np.bincount(stratified(w, rng), minlength=w.size)
+        assert (np.abs(counts - w.size * w) < 2).all()
+
+
+class _AlmostOne:
+    """A generator stand-in whose uniform draws are the largest float below 1."""
+
+    def random(self, size=None):
+        top = np.nextafter(1.0, 0.0)
+        return top if size is None else np.full(size, top)
+
+
+@pytest.mark.parametrize("name", sorted(RESAMPLERS))
+def test_round_off_never_overruns_the_last_particle(name):
+    # cumsum([0.1] * 10) ends at 0.9999999999999999 and (u + 9) / 10 rounds to 1.0:
+    # without the guards the last pointer would index particle 10 of 0..9.
+    w = np.full(10, 0.1)
+    idx = get_resampler(name)(w, _AlmostOne())
+    assert idx.max() == 9 and idx.min() >= 0
+
+
+def test_n_other_than_m():
+    idx = sus(np.array([0.25, 0.75]), np.random.default_rng(0), n=8)
+    assert np.bincount(idx).tolist() == [2, 6]
+
+
+def test_ess():
+    assert ess(np.ones(50)) == pytest.approx(50.0)
+    assert ess(np.array([0.0, 3.0, 0.0])) == pytest.approx(1.0)
+    assert ess(np.array([1.0, 1.0, 2.0])) == pytest.approx(1 / (0.25**2 * 2 + 0.5**2))
+
+
+@pytest.mark.parametrize(
+    ("weights", "message"),
+    [
+        (np.array([0.5, np.nan]), "finite"),
+        (np.array([0.5, -0.1]), "≥ 0"),
+        (np.zeros(3), "all weights are zero"),
+        (np.ones((2, 2)), "1-D"),
+    ],
+)
+def test_bad_weights_are_named(weights, message):
+    with pytest.raises(CvgraphError, match=message):
+        sus(weights, np.random.default_rng(0))
+    with pytest.raises(CvgraphError, match=message):
+        ess(weights)
+
+
+def test_unknown_resampler_lists_the_known_ones():
+    with pytest.raises(CvgraphError, match=r"unknown 'bogus'.*sus, systematic"):
+        get_resampler("bogus")
