@@ -72,7 +72,7 @@ class AerialMap:
         """``q`` as a 1-D descriptor of this map's dimension (NaN allowed: the filter
         treats a NaN query as a step without evidence)."""
         arr = np.asarray(q)
-        if not np.issubdtype(arr.dtype, np.floating):
+        if arr.dtype.kind != "f":
             raise CvgraphError(f"{name}: expected a float descriptor, got {arr.dtype}")
         if arr.shape != (self.dim,):
             raise CvgraphError(

@@ -51,10 +51,11 @@ class DescriptorEvidence:
     def __init__(self, aerial_map: AerialMap, query: object) -> None:
         q = aerial_map.check_query(query)
         self.aerial_map = aerial_map
-        self.valid = bool(np.isfinite(q).all())
+        q64 = q.astype(np.float64)
+        self._q_sq = float(q64 @ q64)
+        self.valid = bool(np.isfinite(self._q_sq))
         self._q = np.ascontiguousarray(q, dtype=aerial_map.descriptors.dtype)
-        self._q_sq = float(np.dot(q.astype(np.float64), q.astype(np.float64)))
-        self._dist = np.full(len(aerial_map), np.nan)
+        self._dist: np.ndarray | None = None  # NaN where not yet computed
         self._all = False
         self._top: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._fixes: dict[tuple[int, float, str], tuple[Fix, ...]] = {}
@@ -63,7 +64,7 @@ class DescriptorEvidence:
         if not self.valid:
             raise CvgraphError("evidence: the query descriptor is not finite")
 
-    def _compute(self, rows: np.ndarray) -> np.ndarray:
+    def _compute(self, rows: np.ndarray | slice) -> np.ndarray:
         amap = self.aerial_map
         dots = (amap.descriptors[rows] @ self._q).astype(np.float64)
         sq = amap.sq_norms[rows] + self._q_sq - 2.0 * dots
@@ -72,14 +73,17 @@ class DescriptorEvidence:
     def distances(self, indices: np.ndarray) -> np.ndarray:
         self._require_valid()
         idx = np.asarray(indices, dtype=np.intp)
-        if not self._all:
-            cached = self._dist[idx]
-            missing = np.isnan(cached)
-            if missing.any():
-                rows = np.unique(idx[missing])
-                self._dist[rows] = self._compute(rows)
-                return self._dist[idx]
-            return cached
+        if self._dist is None:
+            self._dist = np.full(len(self.aerial_map), np.nan)
+        elif self._all:
+            return self._dist[idx]
+        missing = np.isnan(self._dist[idx])
+        if missing.any():
+            # Each needed row once: a mask over the map is cheaper than np.unique.
+            need = np.zeros(len(self.aerial_map), dtype=bool)
+            need[idx[missing]] = True
+            rows = np.flatnonzero(need)
+            self._dist[rows] = self._compute(rows)
         return self._dist[idx]
 
     def all_distances(self) -> np.ndarray:

@@ -201,7 +201,7 @@ class ParticleFilter:
                 f"likelihood returned log-weights of shape {ll.shape}, "
                 f"expected ({self.n_particles},)"
             )
-        if np.isnan(ll).any() or np.isposinf(ll).any():
+        if not (ll < np.inf).all():  # NaN compares False too
             self._fallback(upd.fix, "non-finite log-likelihood")
             return
         log_w = self._log_w + ll
@@ -209,14 +209,16 @@ class ParticleFilter:
         if not np.isfinite(top):
             self._fallback(upd.fix, "every particle weight is zero")
             return
-        log_w -= top + np.log(np.exp(log_w - top).sum())
+        w = np.exp(log_w - top)
+        total = w.sum()
+        log_w -= top + np.log(total)
         self._log_w = log_w
-        self._set_info(upd.fix, None, False, self._current_ess())
+        self._set_info(upd.fix, None, False, float(total * total / (w @ w)))
 
     def resample(self) -> None:
         """Draw M particles by the configured scheme; weights become equal."""
         self._require_started()
-        idx = self._resample(np.exp(self._log_w), self.rng)
+        idx = self._resample(np.exp(self._log_w), self.rng, validate=False)
         self._particles = self._particles[idx]
         self._log_w = np.full(self.n_particles, -np.log(self.n_particles))
 

@@ -1,9 +1,10 @@
 """Resampling schemes, registered by name, and the effective sample size.
 
-Every scheme takes normalised-or-not weights ``(M,)`` and a generator and
-returns ``n`` (default M) ancestor indices. The cumulative sum is normalised with
-its last element forced to exactly 1, and positions are kept strictly below 1,
-so round-off can never index past the last particle.
+Every scheme takes weights ``(M,)`` (normalised or not) and a generator and
+returns ``n`` (default M) ancestor indices. ``validate=False`` skips the input
+checks for callers that hold finite weights already (the filter). The cumulative
+sum is normalised with its last element forced to exactly 1, and positions are
+kept strictly below 1, so round-off can never index past the last particle.
 """
 
 from __future__ import annotations
@@ -19,8 +20,10 @@ _BELOW_ONE = np.nextafter(1.0, 0.0)
 Resampler = Callable[..., np.ndarray]
 
 
-def _normalised(weights: object) -> np.ndarray:
+def _normalised(weights: object, validate: bool = True) -> np.ndarray:
     w = np.asarray(weights, dtype=np.float64)
+    if not validate:
+        return w / w.sum()
     if w.ndim != 1 or w.size == 0:
         raise CvgraphError(f"weights: expected a non-empty 1-D array, got {w.shape}")
     if not np.isfinite(w).all() or (w < 0).any():
@@ -43,12 +46,17 @@ def _pick(cs: np.ndarray, positions: np.ndarray) -> np.ndarray:
     return np.searchsorted(cs, positions, side="right")
 
 
-def sus(weights: object, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+def sus(
+    weights: object,
+    rng: np.random.Generator,
+    n: int | None = None,
+    validate: bool = True,
+) -> np.ndarray:
     """Stochastic universal sampling (Baker 1987): one offset, ``n`` equal strides.
 
     Particle i gets ⌊n·wᵢ⌋ or ⌈n·wᵢ⌉ copies, never anything else.
     """
-    w = _normalised(weights)
+    w = _normalised(weights, validate)
     n = w.size if n is None else n
     positions = (rng.random() + np.arange(n)) / n
     return _pick(_cumulative(w), positions)
@@ -60,29 +68,38 @@ systematic = sus
 
 
 def stratified(
-    weights: object, rng: np.random.Generator, n: int | None = None
+    weights: object,
+    rng: np.random.Generator,
+    n: int | None = None,
+    validate: bool = True,
 ) -> np.ndarray:
     """One uniform draw inside each of ``n`` equal strata."""
-    w = _normalised(weights)
+    w = _normalised(weights, validate)
     n = w.size if n is None else n
     positions = (rng.random(n) + np.arange(n)) / n
     return _pick(_cumulative(w), positions)
 
 
 def multinomial(
-    weights: object, rng: np.random.Generator, n: int | None = None
+    weights: object,
+    rng: np.random.Generator,
+    n: int | None = None,
+    validate: bool = True,
 ) -> np.ndarray:
     """``n`` independent draws (returned in ascending index order)."""
-    w = _normalised(weights)
+    w = _normalised(weights, validate)
     n = w.size if n is None else n
     return _pick(_cumulative(w), np.sort(rng.random(n)))
 
 
 def residual(
-    weights: object, rng: np.random.Generator, n: int | None = None
+    weights: object,
+    rng: np.random.Generator,
+    n: int | None = None,
+    validate: bool = True,
 ) -> np.ndarray:
     """⌊n·wᵢ⌋ copies of each particle, the remainder drawn multinomially."""
-    w = _normalised(weights)
+    w = _normalised(weights, validate)
     n = w.size if n is None else n
     scaled = n * w
     copies = np.floor(scaled).astype(np.intp)
@@ -90,7 +107,7 @@ def residual(
     fixed = np.repeat(np.arange(w.size), copies)
     if rest == 0:
         return fixed
-    extra = multinomial(scaled - copies, rng, rest)
+    extra = multinomial(scaled - copies, rng, rest, validate)
     return np.sort(np.concatenate([fixed, extra]))
 
 

@@ -115,3 +115,27 @@ def test_top_k_orders_ties_by_index():
 def test_bad_settings_are_named(make, message):
     with pytest.raises(CvgraphError, match=message):
         make()
+
+
+def test_evidence_is_computed_once_and_only_where_needed(monkeypatch):
+    rng = np.random.default_rng(0)
+    amap = AerialMap(rng.uniform(0, 1000, (500, 2)), rng.normal(size=(500, 16)))
+    computed = []
+    original = DescriptorEvidence._compute
+
+    def counting(self, rows):
+        out = original(self, rows)
+        computed.append(len(out))
+        return out
+
+    monkeypatch.setattr(DescriptorEvidence, "_compute", counting)
+    ev = DescriptorEvidence(amap, rng.normal(size=16))
+    particles = rng.normal([500.0, 500.0], 5.0, (200, 2))
+    CAPF().log_likelihood(particles, ev, amap)
+    needed = len(np.unique(amap.nearest(particles)[0]))
+    assert computed == [needed]  # only the rows the particles point at
+    CAPF().log_likelihood(particles, ev, amap)
+    assert computed == [needed]  # a second filter on the same step: nothing new
+    PPF(k=20).log_likelihood(particles, ev, amap)
+    PPF(k=20).log_likelihood(particles, ev, amap)
+    assert computed == [needed, 500]  # one full pass for the top-k, shared
