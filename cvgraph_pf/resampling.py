@@ -9,6 +9,7 @@ kept strictly below 1, so round-off can never index past the last particle.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 
 import numpy as np
@@ -46,18 +47,28 @@ def _pick(cs: np.ndarray, positions: np.ndarray) -> np.ndarray:
     return np.searchsorted(cs, positions, side="right")
 
 
-def sus(
-    weights: object,
-    rng: np.random.Generator,
-    n: int | None = None,
-    validate: bool = True,
-) -> np.ndarray:
+def _scheme(core: Callable[[np.ndarray, np.random.Generator, int], np.ndarray]):
+    """A public resampler from ``core(normalised_weights, rng, n)``."""
+
+    @functools.wraps(core)
+    def resample(
+        weights: object,
+        rng: np.random.Generator,
+        n: int | None = None,
+        validate: bool = True,
+    ) -> np.ndarray:
+        w = _normalised(weights, validate)
+        return core(w, rng, w.size if n is None else n)
+
+    return resample
+
+
+@_scheme
+def sus(w: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
     """Stochastic universal sampling (Baker 1987): one offset, ``n`` equal strides.
 
     Particle i gets ⌊n·wᵢ⌋ or ⌈n·wᵢ⌉ copies, never anything else.
     """
-    w = _normalised(weights, validate)
-    n = w.size if n is None else n
     positions = (rng.random() + np.arange(n)) / n
     return _pick(_cumulative(w), positions)
 
@@ -67,47 +78,29 @@ def sus(
 systematic = sus
 
 
-def stratified(
-    weights: object,
-    rng: np.random.Generator,
-    n: int | None = None,
-    validate: bool = True,
-) -> np.ndarray:
+@_scheme
+def stratified(w: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
     """One uniform draw inside each of ``n`` equal strata."""
-    w = _normalised(weights, validate)
-    n = w.size if n is None else n
     positions = (rng.random(n) + np.arange(n)) / n
     return _pick(_cumulative(w), positions)
 
 
-def multinomial(
-    weights: object,
-    rng: np.random.Generator,
-    n: int | None = None,
-    validate: bool = True,
-) -> np.ndarray:
+@_scheme
+def multinomial(w: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
     """``n`` independent draws (returned in ascending index order)."""
-    w = _normalised(weights, validate)
-    n = w.size if n is None else n
     return _pick(_cumulative(w), np.sort(rng.random(n)))
 
 
-def residual(
-    weights: object,
-    rng: np.random.Generator,
-    n: int | None = None,
-    validate: bool = True,
-) -> np.ndarray:
+@_scheme
+def residual(w: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
     """⌊n·wᵢ⌋ copies of each particle, the remainder drawn multinomially."""
-    w = _normalised(weights, validate)
-    n = w.size if n is None else n
     scaled = n * w
     copies = np.floor(scaled).astype(np.intp)
     rest = n - int(copies.sum())
     fixed = np.repeat(np.arange(w.size), copies)
     if rest == 0:
         return fixed
-    extra = multinomial(scaled - copies, rng, rest, validate)
+    extra = multinomial(scaled - copies, rng, rest, validate=False)
     return np.sort(np.concatenate([fixed, extra]))
 
 

@@ -19,6 +19,11 @@ def _frozen(arr: np.ndarray) -> np.ndarray:
     return arr
 
 
+def _isotropic(sigma: float, name: str) -> np.ndarray:
+    s = positive(sigma, name, allow_zero=True)
+    return np.eye(2) * s * s
+
+
 @dataclass(frozen=True, eq=False)
 class Gaussian:
     """A 2-D Gaussian over position: ``mean (2,)`` in metres, ``cov (2,2)`` in m²."""
@@ -33,8 +38,7 @@ class Gaussian:
     @classmethod
     def isotropic(cls, mean: object, sigma: float) -> Gaussian:
         """A Gaussian with standard deviation ``sigma`` (m) on both axes."""
-        s = positive(sigma, "Gaussian sigma", allow_zero=True)
-        return cls(mean, np.eye(2) * s * s)
+        return cls(mean, _isotropic(sigma, "Gaussian sigma"))
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,8 +61,7 @@ class Motion:
     @classmethod
     def isotropic(cls, delta: object, sigma: float) -> Motion:
         """An increment with standard deviation ``sigma`` (m) on both axes."""
-        s = positive(sigma, "Motion sigma", allow_zero=True)
-        return cls(delta, np.eye(2) * s * s)
+        return cls(delta, _isotropic(sigma, "Motion sigma"))
 
 
 @dataclass(frozen=True, eq=False)
