@@ -16,7 +16,7 @@ PAIRING_FLOOR = PAPER_PAIRING_SIGMA * np.sqrt(np.pi / 2)  # 4.58 m
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_perfect_evidence_tracks_within_the_pairing_noise(seed):
     # Queries equal their pose's aerial descriptor; geotags carry 3.65 m of pairing
-    # noise. Measured over seeds 0-2: PPF 1.75-2.6 m, CAPF 3.6-4.75 m, DR 16-26 m.
+    # noise. Measured over seeds 0-2: PPF 1.7-2.1 m, CAPF 3.8-4.1 m, DR 16-23 m.
     world = toy_world(n_steps=300, query_noise=0.0, seed=seed)
     rng = np.random.default_rng(seed + 100)
     motions = world.odometry(1.0, rng)
