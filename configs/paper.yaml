@@ -3,6 +3,11 @@
 seed: 0
 runs: 5                    # filter runs averaged per setting
 
+dataset:                   # the reference variant
+  altitude: 50.0           # m: 30, 50, 70, 90 or 110
+  pitch: -50.0             # deg: -50 look-ahead or -90 top-down
+  fov: 120                 # deg ground FOV: 90, 120, 150, or 360 (panorama)
+
 filter:
   n_particles: 200
   resampler: sus           # stochastic universal sampling

@@ -74,11 +74,45 @@ class CAPFConfig:
 
 
 @dataclass
+class DatasetConfig:
+    """Which variant of a dataset to use (the paper's reference by default)."""
+
+    altitude: float = 50.0  # m, aerial camera altitude
+    pitch: float = -50.0  # deg, aerial camera pitch: -50 look-ahead, -90 top-down
+    fov: int = 120  # deg, ground camera field of view; 360 is a panorama
+
+
+@dataclass
+class SynthCityConfig:
+    """The built-in synthetic city (docs/dataset-format.md, cvgraph/data/synthcity)."""
+
+    seed: int = 0
+    size_m: float = 1100.0  # the city is size_m × size_m (≈ 1555 m diagonal)
+    drive_poses: int = 2546  # the paper's complete trajectory ...
+    test_poses: int = 867  # ... of which one continuous stretch is the test drive
+    split: str = "paper"  # paper: unseen streets | interleaved: 2 train : 1 test
+    interleave_block: int = 50  # poses per block in the interleaved split
+    extra_poses: int = 3000  # training-only poses ≥ extra_min_distance from test
+    extra_min_distance: float = 50.0  # m
+    pairing_sigma: float = 3.65  # m per axis: |noise| = 4.58 ± 2.39 m, the paper's
+    roof_matches_facade: float = 0.8  # probability a roof shares its facade's material
+    camera_height: float = 2.0  # m, ground camera
+    ground_height_px: int = 32
+    ground_width_px: int = 64  # pinhole views; panoramas are 4× as wide
+    aerial_px: int = 64
+    aerial_fov: float = 90.0  # deg, aerial camera (AirSim's default)
+    image_rate: float = 5.0  # Hz, ground images
+    imu_rate: float = 100.0  # Hz
+
+
+@dataclass
 class Config:
     """The whole resolved configuration."""
 
     seed: int = 0
     runs: int = 5
+    dataset: DatasetConfig = field(default_factory=DatasetConfig)
+    synthcity: SynthCityConfig = field(default_factory=SynthCityConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
     start: StartConfig = field(default_factory=StartConfig)
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
@@ -94,6 +128,7 @@ _CHOICES = {
     "filter.resampler": ("sus", "systematic", "stratified", "residual", "multinomial"),
     "start.mode": ("known", "unknown"),
     "ppf.sigma_o_is": ("variance", "std"),
+    "synthcity.split": ("paper", "interleaved"),
 }
 
 

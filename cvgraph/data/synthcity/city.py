@@ -1,0 +1,297 @@
+"""A seeded procedural city as 1 m/px maps: height, top-down colour, surface kind,
+building index and facade normal, plus the street graph the drives follow."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+# Surface kinds.
+ROAD, SIDEWALK, BUILDING, TREE, GRASS, PARKING, MARKING = range(7)
+
+FACADES = np.array(
+    [
+        [178, 170, 160],
+        [150, 72, 56],
+        [206, 190, 160],
+        [225, 225, 215],
+        [92, 120, 150],
+        [60, 70, 85],
+        [170, 140, 110],
+        [120, 90, 70],
+        [200, 160, 120],
+        [140, 150, 140],
+        [210, 200, 120],
+        [110, 110, 120],
+    ],
+    dtype=np.float32,
+)
+ROOFS = np.array(
+    [
+        [70, 70, 75],
+        [130, 125, 120],
+        [150, 70, 50],
+        [90, 110, 80],
+        [190, 190, 185],
+        [100, 90, 80],
+    ],
+    dtype=np.float32,
+)
+
+
+@dataclass(frozen=True, eq=False)
+class Street:
+    """A wobbly straight street: ``x = base + amp·sin(2π·y/wave + phase)`` for an
+    x-street (constant x), the same with x and y swapped for a y-street."""
+
+    base: float
+    amp: float
+    wave: float
+    phase: float
+    width: float
+
+    def at(self, along: np.ndarray) -> np.ndarray:
+        return self.base + self.amp * np.sin(2 * np.pi * along / self.wave + self.phase)
+
+
+@dataclass(frozen=True, eq=False)
+class City:
+    """The maps, indexed ``[iy, ix]`` with ``x = ix + 0.5``, ``y = iy + 0.5`` metres."""
+
+    size: int
+    height: np.ndarray  # float32 m
+    colour: np.ndarray  # uint8 RGB, top-down with cast shadows
+    kind: np.ndarray  # uint8 surface kind
+    building: np.ndarray  # int32 building index, -1 elsewhere
+    normal: np.ndarray  # float32 facade normal angle (rad) on building cells
+    facade: np.ndarray  # (B, 3) float32 facade colour
+    floor_h: np.ndarray  # (B,) floor height m
+    win_pitch: np.ndarray  # (B,) window spacing m
+    x_streets: list[Street]
+    y_streets: list[Street]
+    removed: set  # removed segments: ("x", i, j) between y-streets j, j+1; ("y", j, i)
+
+
+def _streets(rng: np.random.Generator, size: float) -> list[Street]:
+    out, pos = [], rng.uniform(25, 45)
+    while pos < size - 25:
+        out.append(
+            Street(
+                pos,
+                rng.uniform(0, 4),
+                rng.uniform(300, 900),
+                rng.uniform(0, 2 * np.pi),
+                rng.uniform(10, 16),
+            )
+        )
+        pos += rng.uniform(70, 140)
+    return out
+
+
+def _removed_segments(rng, nx, ny) -> set:
+    removed = set()
+    for i in range(1, nx - 1):
+        for j in range(ny - 1):
+            if rng.random() < 0.08:
+                removed.add(("x", i, j))
+    for j in range(1, ny - 1):
+        for i in range(nx - 1):
+            if rng.random() < 0.08:
+                removed.add(("y", j, i))
+    return removed
+
+
+def build_city(size_m: float, rng: np.random.Generator, roof_matches: float) -> City:
+    """Generate the city; the same ``rng`` state gives the same city."""
+    n = round(size_m)
+    coords = np.arange(n, dtype=np.float64) + 0.5
+    xs, ys = _streets(rng, n), _streets(rng, n)
+    removed = _removed_segments(rng, len(xs), len(ys))
+    # Street centre positions per row (x-streets) and per column (y-streets).
+    xpos = np.stack([s.at(coords) for s in xs], axis=1)  # (n rows, nx)
+    ypos = np.stack([s.at(coords) for s in ys], axis=1)  # (n cols, ny)
+    X, Y = np.meshgrid(coords, coords)  # X[iy, ix] = x
+    cell_i = np.stack([np.searchsorted(xpos[r], coords) for r in range(n)]) - 1
+    cell_j = np.stack([np.searchsorted(ypos[c], coords) for c in range(n)]).T - 1
+
+    kind = np.full((n, n), GRASS, dtype=np.uint8)
+    road_dist = np.full((n, n), np.inf)
+    along = np.zeros((n, n))
+    for i, s in enumerate(xs):
+        d = np.abs(X - xpos[:, i][:, None])
+        keep = np.ones_like(d, dtype=bool)
+        for j in range(len(ys) - 1):
+            if ("x", i, j) in removed:
+                keep &= ~((ypos[:, j][None, :] < Y) & (ypos[:, j + 1][None, :] > Y))
+        d = np.where(keep, d - s.width / 2, np.inf)
+        closer = d < road_dist
+        road_dist = np.where(closer, d, road_dist)
+        along = np.where(closer, Y, along)
+    for j, s in enumerate(ys):
+        d = np.abs(Y - ypos[:, j][None, :])
+        keep = np.ones_like(d, dtype=bool)
+        for i in range(len(xs) - 1):
+            if ("y", j, i) in removed:
+                keep &= ~((xpos[:, i][:, None] < X) & (xpos[:, i + 1][:, None] > X))
+        d = np.where(keep, d - s.width / 2, np.inf)
+        closer = d < road_dist
+        road_dist = np.where(closer, d, road_dist)
+        along = np.where(closer, X, along)
+    road = road_dist < 0
+    sidewalk = (road_dist >= 0) & (road_dist < 2.5)
+    centre = np.zeros((n, n), dtype=bool)
+    for i in range(len(xs)):
+        centre |= (np.abs(X - xpos[:, i][:, None]) < 0.5) & road
+    for j in range(len(ys)):
+        centre |= (np.abs(Y - ypos[:, j][None, :]) < 0.5) & road
+    dashed = centre & ((along % 8.0) < 4.0)
+
+    # Lots: split each block's usable width into lots, two rows deep.
+    height = np.zeros((n, n), dtype=np.float32)
+    building = np.full((n, n), -1, dtype=np.int32)
+    lot_kind = np.full((n, n), GRASS, dtype=np.uint8)
+    inner = ~road & ~sidewalk
+    nxc, nyc = len(xs) + 1, len(ys) + 1
+    block = (cell_i + 1) * nyc + (cell_j + 1)
+    left = np.take_along_axis(np.c_[np.zeros(n), xpos, np.full(n, n)], cell_i + 1, 1)
+    right = np.take_along_axis(np.c_[np.zeros(n), xpos, np.full(n, n)], cell_i + 2, 1)
+    bottom = np.take_along_axis(
+        np.c_[np.zeros(n), ypos, np.full(n, n)], cell_j.T + 1, 1
+    ).T
+    top = np.take_along_axis(np.c_[np.zeros(n), ypos, np.full(n, n)], cell_j.T + 2, 1).T
+    u = (X - left) / np.maximum(right - left, 1.0)
+    v = (Y - bottom) / np.maximum(top - bottom, 1.0)
+    width = right - left
+    centre_xy = np.array([n * rng.uniform(0.35, 0.65), n * rng.uniform(0.35, 0.65)])
+    facade_list, floor_list, pitch_list, roof_list = [], [], [], []
+    colour = np.zeros((n, n, 3), dtype=np.float32)
+    n_lots = 0
+    for b in range(nxc * nyc):
+        in_block = inner & (block == b)
+        if not in_block.any():
+            continue
+        park_block = rng.random() < 0.07
+        bw = float(np.median(width[in_block]))
+        cuts = [0.0]
+        while cuts[-1] < 1.0:
+            cuts.append(cuts[-1] + rng.uniform(14, 50) / max(bw, 1.0))
+        cuts = np.clip(np.array(cuts), 0, 1)
+        cuts[-1] = 1.0
+        lot_u = np.clip(np.searchsorted(cuts, u[in_block]) - 1, 0, len(cuts) - 2)
+        lot_v = (v[in_block] > 0.5).astype(int)
+        lot_ids = lot_u * 2 + lot_v
+        rr, cc = np.nonzero(in_block)
+        for lot in np.unique(lot_ids):
+            sel = lot_ids == lot
+            r, c = rr[sel], cc[sel]
+            roll = rng.random()
+            if park_block or roll < 0.12:
+                lot_kind[r, c] = GRASS
+                continue
+            if roll < 0.2:
+                lot_kind[r, c] = PARKING
+                continue
+            # Building footprint: the lot less a setback from its edges.
+            lu = (u[r, c] - cuts[lot // 2]) * width[r, c]
+            lu2 = (cuts[lot // 2 + 1] - u[r, c]) * width[r, c]
+            depth = (top - bottom)[r, c] / 2
+            lv = (
+                np.where(v[r, c] > 0.5, (v[r, c] - 0.5), v[r, c]) * (top - bottom)[r, c]
+            )
+            lv2 = depth - lv
+            setback = rng.uniform(0.5, 4.0)
+            foot = np.minimum(np.minimum(lu, lu2), np.minimum(lv, lv2)) > setback
+            if foot.sum() < 30:
+                lot_kind[r, c] = GRASS
+                continue
+            dist = np.hypot(*(np.array([c.mean(), r.mean()]) - centre_xy))
+            median_h = 10 + 45 * np.exp(-(dist**2) / (2 * 260.0**2))
+            h = float(np.clip(np.exp(rng.normal(np.log(median_h), 0.5)), 4, 120))
+            fac = FACADES[rng.integers(len(FACADES))] * rng.uniform(0.85, 1.1)
+            if rng.random() < roof_matches:
+                roof = fac * rng.uniform(0.75, 0.95)
+            else:
+                roof = ROOFS[rng.integers(len(ROOFS))]
+            lot_kind[r, c] = GRASS
+            fr, fc = r[foot], c[foot]
+            height[fr, fc] = h
+            building[fr, fc] = n_lots
+            colour[fr, fc] = roof
+            facade_list.append(fac)
+            floor_list.append(rng.uniform(3.0, 4.2))
+            pitch_list.append(rng.uniform(2.5, 4.0))
+            roof_list.append(roof)
+            n_lots += 1
+
+    kind = lot_kind.copy()
+    kind[road] = ROAD
+    kind[sidewalk] = SIDEWALK
+    kind[dashed] = MARKING
+    kind[building >= 0] = BUILDING
+    # Trees in parks and green lots, and along some sidewalks.
+    grass = kind == GRASS
+    tree_mask = np.zeros((n, n), dtype=np.uint8)
+    gr, gc = np.nonzero(grass)
+    if gr.size:
+        pick = rng.choice(gr.size, size=gr.size // 60, replace=False)
+        for k in pick:
+            cv2.circle(
+                tree_mask, (int(gc[k]), int(gr[k])), int(rng.integers(2, 5)), 1, -1
+            )
+    sr, sc = np.nonzero(sidewalk & (rng.random((n, n)) < 0.004))
+    for r, c in zip(sr, sc, strict=True):
+        cv2.circle(tree_mask, (int(c), int(r)), 2, 1, -1)
+    trees = (tree_mask > 0) & (kind != BUILDING) & (kind != ROAD) & (kind != MARKING)
+    kind[trees] = TREE
+    tree_h = cv2.GaussianBlur(trees.astype(np.float32), (0, 0), 1.2) * 14
+    height = np.where(
+        trees, np.maximum(tree_h, 4.0) + rng.uniform(0, 3, (n, n)), height
+    )
+    height = height.astype(np.float32)
+
+    noise = rng.normal(0, 1, (n, n)).astype(np.float32)
+    base = {
+        ROAD: (62, 62, 66),
+        SIDEWALK: (165, 162, 155),
+        GRASS: (86, 128, 60),
+        PARKING: (95, 95, 98),
+        MARKING: (230, 225, 200),
+        TREE: (45, 92, 40),
+    }
+    for k, rgb in base.items():
+        sel = kind == k
+        colour[sel] = np.array(rgb, np.float32)
+    colour *= (1 + 0.06 * noise)[..., None]
+    park_lines = (kind == PARKING) & ((X % 3.0) < 0.6)
+    colour[park_lines] = (200, 200, 200)
+    # Cast shadows: sun from the south-east, 50° above the horizon.
+    shade = np.ones((n, n), dtype=np.float32)
+    tan_sun = np.tan(np.radians(50))
+    for d in range(1, 90):
+        dy, dx = round(d * 0.7), round(-d * 0.7)
+        src = np.zeros_like(height)
+        src[dy:, : n + dx] = height[: n - dy, -dx:]
+        shade[src - d * tan_sun > height + 0.5] = 0.6
+    colour = np.clip(colour * shade[..., None], 0, 255).astype(np.uint8)
+
+    # Facade normal: the direction from the building's inside to the outside.
+    solid = cv2.GaussianBlur((building >= 0).astype(np.float32), (0, 0), 1.5)
+    gy, gx = np.gradient(solid)
+    normal = np.arctan2(-gy, -gx).astype(np.float32)
+
+    return City(
+        n,
+        height,
+        colour,
+        kind,
+        building,
+        normal,
+        np.array(facade_list, np.float32).reshape(-1, 3),
+        np.array(floor_list, np.float32),
+        np.array(pitch_list, np.float32),
+        xs,
+        ys,
+        removed,
+    )

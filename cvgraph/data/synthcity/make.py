@@ -1,0 +1,296 @@
+"""Generate synthcity into the dataset format, only the variants asked for.
+
+The city, the drives and the IMU are made once per configuration (its hash
+names the directory); each image variant is rendered when first asked for and
+added in place. Every write goes to a temporary name and is renamed, under a
+lock, so a directory is never seen half-written.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import fcntl
+import hashlib
+import json
+import logging
+import os
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from ...errors import CvgraphError
+from ..dataset import FORMAT_VERSION
+from ..tables import read_table, write_table
+from .city import build_city
+from .drive import make_drive
+from .motion import IMU_NOTE, kinematics
+from .render import AerialCamera, GroundCamera, extruded_map, prefiltered
+
+logger = logging.getLogger("cvgraph")
+GENERATOR = "cvgraph synthcity 1"
+
+
+def ground_variant(fov: int) -> str:
+    """Ground variant name: ``fov120`` or ``pano``."""
+    return "pano" if fov >= 360 else f"fov{int(fov)}"
+
+
+def aerial_variant(altitude: float, pitch: float) -> str:
+    """Aerial variant name, e.g. ``alt50_pitch-50``."""
+    return f"alt{round(altitude)}_pitch{round(pitch)}"
+
+
+def config_hash(cfg) -> str:
+    blob = json.dumps(dataclasses.asdict(cfg), sort_keys=True).encode()
+    return hashlib.sha256(blob + GENERATOR.encode()).hexdigest()[:12]
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _world(cfg):
+    """City, drive, geotags: the same for every variant of one configuration."""
+    rng = np.random.default_rng(cfg.seed)
+    city = build_city(cfg.size_m, rng, cfg.roof_matches_facade)
+    drive = make_drive(city, cfg, rng)
+    poses_xy = np.vstack([drive.route.xy, drive.extra.xy])
+    geotags = poses_xy + rng.normal(0, cfg.pairing_sigma, poses_xy.shape)
+    return city, drive, geotags, rng
+
+
+def _atomic_json(path: Path, data: dict) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(json.dumps(data, indent=2))
+    os.replace(tmp, path)
+
+
+def _write_base(cfg, target: Path) -> None:
+    _city, drive, geotags, rng = _world(cfg)
+    tmp = target.with_name(target.name + f".tmp{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    route, extra = drive.route, drive.extra
+    n = len(route.t)
+    vel, (t_imu, acc, gyro) = kinematics(route.t, route.xy, cfg.imu_rate, rng)
+    write_table(
+        tmp / "poses.csv",
+        {
+            "id": np.arange(n),
+            "t": route.t,
+            "x": route.xy[:, 0],
+            "y": route.xy[:, 1],
+            "z": np.full(n, cfg.camera_height),
+            "yaw": route.yaw,
+            "split": drive.split,
+            "aerial_id": np.arange(n),
+        },
+    )
+    m = len(extra.t)
+    if m:
+        write_table(
+            tmp / "extra_poses.csv",
+            {
+                "id": n + np.arange(m),
+                "t": extra.t,
+                "x": extra.xy[:, 0],
+                "y": extra.xy[:, 1],
+                "z": np.full(m, cfg.camera_height),
+                "yaw": extra.yaw,
+                "split": np.array(["extra"] * m),
+                "aerial_id": n + np.arange(m),
+            },
+        )
+    write_table(
+        tmp / "velocity.csv",
+        {"t": route.t, "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2]},
+    )
+    write_table(
+        tmp / "imu.csv",
+        {
+            "t": t_imu,
+            "ax": acc[:, 0],
+            "ay": acc[:, 1],
+            "az": acc[:, 2],
+            "gx": gyro[:, 0],
+            "gy": gyro[:, 1],
+            "gz": gyro[:, 2],
+        },
+    )
+    write_table(
+        tmp / "aerial.csv",
+        {
+            k: np.zeros(0)
+            for k in ("id", "x", "y", "z", "yaw", "pitch", "altitude", "variant")
+        },
+    )
+    np.savez_compressed(
+        tmp / "geotags.npz", xy=geotags, yaw=np.r_[route.yaw, extra.yaw]
+    )
+    manifest = {
+        "format_version": FORMAT_VERSION,
+        "name": "synthcity",
+        "frame": {"units": "m", "axes": "x east, y north, z up", "origin": None},
+        "ground_variants": {},
+        "aerial_variants": {},
+        "counts": {
+            "poses": n,
+            "train": int((drive.split == "train").sum()),
+            "test": int((drive.split == "test").sum()),
+            "extra": m,
+        },
+        "area_m": [cfg.size_m, cfg.size_m],
+        "imu": IMU_NOTE,
+        "source": {
+            "generator": GENERATOR,
+            "config": dataclasses.asdict(cfg),
+            "seed": cfg.seed,
+        },
+    }
+    _atomic_json(tmp / "manifest.json", manifest)
+    os.replace(tmp, target)
+
+
+def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None:
+    city, drive, geotags, _ = _world(cfg)
+    xy = np.vstack([drive.route.xy, drive.extra.xy])
+    yaw = np.r_[drive.route.yaw, drive.extra.yaw]
+    ids = np.arange(len(xy))
+    folder = target / kind / name
+    tmp = folder.with_name(name + f".tmp{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    bar = tqdm(
+        total=len(xy),
+        desc=f"synthcity {kind} {name}",
+        unit="img",
+        disable=None,
+        leave=False,
+    )
+    if kind == "ground":
+        cam = GroundCamera(
+            spec["fov_deg"], spec["width"], spec["height"], cfg.camera_height
+        )
+        for start in range(0, len(xy), 64):
+            sl = slice(start, start + 64)
+            for i, img in zip(ids[sl], cam.render(city, xy[sl], yaw[sl]), strict=True):
+                cv2.imwrite(str(tmp / f"{i:06d}.png"), img[..., ::-1])
+            bar.update(len(ids[sl]))
+    else:
+        cam = AerialCamera(
+            spec["altitude_m"], spec["pitch_deg"], spec["fov_deg"], spec["width"]
+        )
+        metres_px = 2 * spec["altitude_m"] * np.tan(np.radians(spec["fov_deg"]) / 2)
+        metres_px /= spec["width"]
+        if spec["pitch_deg"] <= -89.5:
+            sources = [prefiltered(city.colour, metres_px)] * 4
+        else:
+            sources = [prefiltered(extruded_map(city, k), metres_px) for k in range(4)]
+        for i in ids:
+            side = int(np.round(yaw[i] / (np.pi / 2))) % 4
+            img = cam.render(sources[side], geotags[i], yaw[i])
+            cv2.imwrite(str(tmp / f"{i:06d}.png"), img[..., ::-1])
+            bar.update(1)
+    bar.close()
+    os.replace(tmp, folder)
+
+
+def ensure_synthcity(
+    cfg, fovs: list[int], aerials: list[tuple[float, float]], data_root: Path
+) -> Path:
+    """The synthcity directory for ``cfg`` holding at least these variants."""
+    for fov in fovs:
+        if not (30 <= fov <= 170 or fov == 360):
+            raise CvgraphError(f"dataset.fov: {fov}° (a pinhole of 30–170°, or 360)")
+    for alt, pitch in aerials:
+        if not (5 <= alt <= 500) or not (-90 <= pitch <= -30):
+            raise CvgraphError(
+                f"dataset: altitude {alt} m / pitch {pitch}° outside 5–500 m, −90…−30°"
+            )
+    target = data_root / "synthcity" / config_hash(cfg)
+    with _locked(target.with_name(target.name + ".lock")):
+        if not (target / "manifest.json").exists():
+            logger.warning("synthcity: generating the city in %s (first use)", target)
+            _write_base(cfg, target)
+        manifest = json.loads((target / "manifest.json").read_text())
+        for fov in fovs:
+            name = ground_variant(fov)
+            if name in manifest["ground_variants"]:
+                continue
+            width = cfg.ground_width_px * (4 if fov >= 360 else 1)
+            spec = {
+                "fov_deg": fov,
+                "width": width,
+                "height": cfg.ground_height_px,
+                "camera_height_m": cfg.camera_height,
+            }
+            _render_variant(cfg, target, "ground", name, spec)
+            manifest["ground_variants"][name] = spec
+            _atomic_json(target / "manifest.json", manifest)
+        for alt, pitch in aerials:
+            name = aerial_variant(alt, pitch)
+            if name in manifest["aerial_variants"]:
+                continue
+            spec = {
+                "altitude_m": alt,
+                "pitch_deg": pitch,
+                "fov_deg": cfg.aerial_fov,
+                "width": cfg.aerial_px,
+                "height": cfg.aerial_px,
+            }
+            _render_variant(cfg, target, "aerial", name, spec)
+            _append_aerial_rows(target, name, spec)
+            manifest["aerial_variants"][name] = spec
+            manifest["counts"][f"aerial_{name}"] = (
+                manifest["counts"]["poses"] + manifest["counts"]["extra"]
+            )
+            _atomic_json(target / "manifest.json", manifest)
+    return target
+
+
+def _append_aerial_rows(target: Path, name: str, spec: dict) -> None:
+    geo = np.load(target / "geotags.npz")
+    n = len(geo["xy"])
+    path = target / "aerial.csv"
+    cols = {
+        "id": int,
+        "x": float,
+        "y": float,
+        "z": float,
+        "yaw": float,
+        "pitch": float,
+        "altitude": float,
+        "variant": str,
+    }
+    try:
+        old = read_table(path, cols)
+    except CvgraphError:  # only the header so far
+        old = {
+            k: np.zeros(0, dtype=v if v is not float else np.float64)
+            for k, v in cols.items()
+        }
+    new = {
+        "id": np.arange(n),
+        "x": geo["xy"][:, 0],
+        "y": geo["xy"][:, 1],
+        "z": np.full(n, float(spec["altitude_m"])),
+        "yaw": geo["yaw"],
+        "pitch": np.full(n, float(spec["pitch_deg"])),
+        "altitude": np.full(n, float(spec["altitude_m"])),
+        "variant": np.array([name] * n),
+    }
+    table = {k: np.concatenate([old[k].astype(new[k].dtype), new[k]]) for k in cols}
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    write_table(tmp, table)
+    os.replace(tmp, path)

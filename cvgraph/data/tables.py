@@ -1,0 +1,96 @@
+"""Small CSV tables with strict columns and one-line errors naming file, row, field."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CvgraphError
+
+# A column's type: float (finite), int, or str.
+Columns = dict[str, type]
+
+
+def read_table(
+    path: Path, columns: Columns, optional: Columns | None = None
+) -> dict[str, np.ndarray]:
+    """Read ``path``; its header must hold every column of ``columns`` and nothing
+    outside ``columns`` and ``optional``."""
+    optional = optional or {}
+    if not path.is_file():
+        raise CvgraphError(f"{path}: file not found")
+    with path.open(newline="") as fh:
+        reader = csv.reader(fh)
+        try:
+            header = [h.strip() for h in next(reader)]
+        except StopIteration:
+            raise CvgraphError(f"{path}: empty file (no header)") from None
+        missing = [c for c in columns if c not in header]
+        if missing:
+            raise CvgraphError(f"{path}: missing column(s) {', '.join(missing)}")
+        extra = [h for h in header if h not in columns and h not in optional]
+        if extra:
+            raise CvgraphError(f"{path}: unexpected column(s) {', '.join(extra)}")
+        if len(set(header)) != len(header):
+            raise CvgraphError(f"{path}: a column name appears twice")
+        types = {**columns, **optional}
+        values: dict[str, list] = {h: [] for h in header}
+        for row_no, row in enumerate(reader, start=2):
+            if not row:
+                continue
+            if len(row) != len(header):
+                raise CvgraphError(
+                    f"{path} line {row_no}: {len(row)} fields, header has {len(header)}"
+                )
+            for name, text in zip(header, row, strict=True):
+                values[name].append(
+                    _parse(text.strip(), types[name], path, row_no, name)
+                )
+    if not values[header[0]]:
+        raise CvgraphError(f"{path}: no rows")
+    out = {}
+    for name, vals in values.items():
+        kind = types[name]
+        out[name] = np.array(vals, dtype=np.float64 if kind is float else kind)
+    return out
+
+
+def _parse(text: str, kind: type, path: Path, row_no: int, name: str):
+    where = f"{path} line {row_no}, column '{name}'"
+    if kind is str:
+        if not text:
+            raise CvgraphError(f"{where}: empty")
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        raise CvgraphError(f"{where}: not a number ({text!r})") from None
+    if not math.isfinite(value):
+        raise CvgraphError(f"{where}: non-finite value {text}")
+    if kind is int:
+        if value != int(value):
+            raise CvgraphError(f"{where}: not an integer ({text!r})")
+        return int(value)
+    return value
+
+
+def write_table(path: Path, table: dict[str, np.ndarray], float_format: str = "%.6f"):
+    """Write columns of equal length as CSV (floats with ``float_format``)."""
+    names = list(table)
+    n = len(table[names[0]])
+    cols = []
+    for name in names:
+        col = np.asarray(table[name])
+        if len(col) != n:
+            raise ValueError(f"column {name} has {len(col)} rows, expected {n}")
+        if col.dtype.kind == "f":
+            cols.append([float_format % v for v in col])
+        else:
+            cols.append([str(v) for v in col])
+    with path.open("w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(names)
+        writer.writerows(zip(*cols, strict=True))
