@@ -280,7 +280,7 @@ def _read_poses(
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise CvgraphError(
-            f"{path} line {i + 2}, column 'split': {table['split'][i]!r} is not "
+            f"{path} line {i + 2}, column 'split': '{table['split'][i]}' is not "
             f"{' or '.join(allowed)}"
         )
     seq = Sequence(
@@ -339,7 +339,7 @@ def load_dataset(path: str | Path, check_image_files: bool = True) -> Dataset:
     variants = manifest.get("aerial_variants", {})
     unknown = sorted(set(aerial["variant"]) - set(variants))
     if unknown:
-        raise CvgraphError(f"{apath}: variant {unknown[0]!r} is not in manifest.json")
+        raise CvgraphError(f"{apath}: variant '{unknown[0]}' is not in manifest.json")
     for variant in variants:
         ids = aerial["id"][aerial["variant"] == variant]
         _check_unique(apath, ids, f"aerial id (variant {variant})")

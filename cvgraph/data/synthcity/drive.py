@@ -153,6 +153,11 @@ def make_drive(city: City, cfg, rng: np.random.Generator) -> Drive:
         raise CvgraphError("synthcity: need 0 < test_poses < drive_poses")
     metres = 2.6 * 12.0 / cfg.image_rate  # generous: poses are at most 2.4 m apart
     nx, ny = nodes.shape[:2]
+    if nx < 3 or ny < 3:
+        raise CvgraphError(
+            f"synthcity: a {cfg.size_m:.0f} m city has too few streets ({nx}×{ny}); "
+            "use size_m ≥ 400"
+        )
     junction = (int(rng.integers(1, nx - 1)), int(rng.integers(1, ny - 1)))
     test_path, test_edges = _walk(
         edges, junction, n_test * metres / 2.4 * 1.1, nodes, rng

@@ -77,7 +77,7 @@ def _atomic_json(path: Path, data: dict) -> None:
 
 
 def _write_base(cfg, target: Path) -> None:
-    _city, drive, geotags, rng = _world(cfg)
+    city, drive, geotags, rng = _world(cfg)
     tmp = target.with_name(target.name + f".tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
@@ -138,6 +138,8 @@ def _write_base(cfg, target: Path) -> None:
     np.savez_compressed(
         tmp / "geotags.npz", xy=geotags, yaw=np.r_[route.yaw, extra.yaw]
     )
+    # Top-down map, north up: row 0 is the city's northern edge.
+    cv2.imwrite(str(tmp / "map.png"), city.colour[::-1, :, ::-1])
     manifest = {
         "format_version": FORMAT_VERSION,
         "name": "synthcity",
@@ -151,6 +153,12 @@ def _write_base(cfg, target: Path) -> None:
             "extra": m,
         },
         "area_m": [cfg.size_m, cfg.size_m],
+        "map": {
+            "file": "map.png",
+            "metres_per_px": 1.0,
+            "x0": 0.0,
+            "y_top": float(city.size),
+        },
         "imu": IMU_NOTE,
         "source": {
             "generator": GENERATOR,

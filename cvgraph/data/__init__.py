@@ -1,0 +1,25 @@
+"""Datasets: the on-disk format, its loader, the registry of names, synthcity."""
+
+from .dataset import (
+    FORMAT_VERSION,
+    AerialImages,
+    Dataset,
+    Imu,
+    Sequence,
+    load_dataset,
+    read_image,
+)
+from .registry import data_root, parse_name, resolve
+
+__all__ = [
+    "FORMAT_VERSION",
+    "AerialImages",
+    "Dataset",
+    "Imu",
+    "Sequence",
+    "data_root",
+    "load_dataset",
+    "parse_name",
+    "read_image",
+    "resolve",
+]

@@ -1,0 +1,94 @@
+"""Dataset names: ``<source>_<split>`` (split complete, train or test), or
+``<source>`` alone for both evaluation splits; a directory path works too.
+
+Sources: ``synthcity`` (built in, generated on first use and cached under the
+data root) and ``airsim`` (recordings in the project's format that a user puts
+under ``<data root>/airsim``). The data root is the user cache directory, or
+``$CVGRAPH_DATA`` when set.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import CvgraphError
+from .dataset import Dataset, load_dataset
+
+SOURCES = ("synthcity", "airsim")
+SPLIT_NAMES = ("complete", "train", "test")
+EVALUATION = ("complete", "test")
+
+
+def data_root() -> Path:
+    """Where datasets live: ``$CVGRAPH_DATA`` or the user cache directory."""
+    env = os.environ.get("CVGRAPH_DATA")
+    if env:
+        return Path(env).expanduser()
+    import platformdirs
+
+    return Path(platformdirs.user_cache_dir("cvgraph")) / "data"
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """A dataset name resolved: its source, the splits asked for, and its path."""
+
+    source: str
+    splits: tuple[str, ...]
+    path: Path
+    ground_variant: str
+    aerial_variant: str
+
+    def load(self) -> Dataset:
+        return load_dataset(self.path)
+
+
+def parse_name(name: str) -> tuple[str, tuple[str, ...]]:
+    """``synthcity_test`` → ("synthcity", ("test",)); ``synthcity`` → both splits."""
+    if name in SOURCES:
+        return name, EVALUATION
+    source, _, split = name.rpartition("_")
+    if source in SOURCES and split in SPLIT_NAMES:
+        return source, (split,)
+    known = ", ".join(f"{s}[_complete|_train|_test]" for s in SOURCES)
+    raise CvgraphError(f"dataset '{name}': unknown name (known: {known}, or a path)")
+
+
+def resolve(name: str, cfg) -> Resolved:
+    """Find (generating synthcity if needed) the dataset ``name`` for config ``cfg``."""
+    from .synthcity.make import aerial_variant, ensure_synthcity, ground_variant
+
+    ds = cfg.dataset
+    g, a = ground_variant(ds.fov), aerial_variant(ds.altitude, ds.pitch)
+    path = Path(name).expanduser()
+    if os.sep in name or path.is_dir():
+        if not (path / "manifest.json").is_file():
+            raise CvgraphError(f"dataset {path}: no manifest.json there")
+        return Resolved("path", EVALUATION, path, g, a)
+    source, splits = parse_name(name)
+    if source == "synthcity":
+        where = ensure_synthcity(
+            cfg.synthcity, [ds.fov], [(ds.altitude, ds.pitch)], data_root()
+        )
+        return Resolved(source, splits, where, g, a)
+    where = data_root() / "airsim"
+    if not (where / "manifest.json").is_file():
+        raise CvgraphError(
+            f"dataset '{name}': no AirSim recordings at {where} — put a dataset "
+            "directory there in the format of docs/dataset-format.md (manifest.json, "
+            "poses.csv, aerial.csv, images), or use the built-in 'synthcity'"
+        )
+    return Resolved(source, splits, where, g, a)
+
+
+def list_local() -> list[dict]:
+    """What is on disk under the data root."""
+    out = []
+    root = data_root()
+    for manifest in sorted(root.glob("synthcity/*/manifest.json")):
+        out.append({"source": "synthcity", "path": str(manifest.parent)})
+    if (root / "airsim" / "manifest.json").is_file():
+        out.append({"source": "airsim", "path": str(root / "airsim")})
+    return out

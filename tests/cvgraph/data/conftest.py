@@ -1,0 +1,75 @@
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from cvgraph.config import SynthCityConfig
+from cvgraph.data.tables import write_table
+
+TINY_CITY = SynthCityConfig(
+    size_m=420.0,
+    drive_poses=200,
+    test_poses=60,
+    extra_poses=60,
+    extra_min_distance=30.0,
+    ground_height_px=16,
+    ground_width_px=32,
+    aerial_px=24,
+)
+
+
+def write_tiny(root):
+    """A hand-made three-pose dataset, valid in every respect."""
+    root.mkdir(parents=True, exist_ok=True)
+    manifest = {
+        "format_version": 1,
+        "name": "tiny",
+        "frame": {"units": "m", "origin": None},
+        "ground_variants": {"fov120": {"width": 8, "height": 4}},
+        "aerial_variants": {"alt50_pitch-50": {"width": 6, "height": 6}},
+    }
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    write_table(
+        root / "poses.csv",
+        {
+            "id": np.array([0, 1, 2]),
+            "t": np.array([0.0, 0.2, 0.4]),
+            "x": np.array([0.0, 2.0, 4.0]),
+            "y": np.zeros(3),
+            "z": np.full(3, 2.0),
+            "yaw": np.zeros(3),
+            "split": np.array(["train", "train", "test"]),
+            "aerial_id": np.array([10, 11, 12]),
+        },
+    )
+    write_table(
+        root / "aerial.csv",
+        {
+            "id": np.array([10, 11, 12]),
+            "x": np.array([0.5, 2.5, 4.5]),
+            "y": np.ones(3),
+            "z": np.full(3, 50.0),
+            "yaw": np.zeros(3),
+            "pitch": np.full(3, -50.0),
+            "altitude": np.full(3, 50.0),
+            "variant": np.array(["alt50_pitch-50"] * 3),
+        },
+    )
+    (root / "ground" / "fov120").mkdir(parents=True)
+    (root / "aerial" / "alt50_pitch-50").mkdir(parents=True)
+    for i in range(3):
+        cv2.imwrite(
+            str(root / "ground" / "fov120" / f"{i:06d}.png"),
+            np.full((4, 8, 3), 40 * i, np.uint8),
+        )
+        cv2.imwrite(
+            str(root / "aerial" / "alt50_pitch-50" / f"{10 + i:06d}.png"),
+            np.full((6, 6, 3), 40 * i, np.uint8),
+        )
+    return root
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    return write_tiny(tmp_path / "tiny")

@@ -1,0 +1,124 @@
+import hashlib
+
+import numpy as np
+import pytest
+from conftest import TINY_CITY
+from scipy.spatial import cKDTree
+
+from cvgraph.config import SynthCityConfig
+from cvgraph.data import load_dataset
+from cvgraph.data.synthcity.city import BUILDING, MARKING, ROAD, build_city
+from cvgraph.data.synthcity.drive import make_drive
+from cvgraph.data.synthcity.make import ensure_synthcity
+
+
+def _tree_hash(root):
+    digest = hashlib.sha256()
+    for path in sorted(p for p in root.rglob("*") if p.is_file()):
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+@pytest.fixture(scope="module")
+def tiny_city(tmp_path_factory):
+    root = tmp_path_factory.mktemp("data")
+    path = ensure_synthcity(TINY_CITY, [120, 360], [(50.0, -50.0), (50.0, -90.0)], root)
+    return path
+
+
+def test_same_config_and_seed_give_identical_bytes(tiny_city, tmp_path):
+    again = ensure_synthcity(
+        TINY_CITY, [120, 360], [(50.0, -50.0), (50.0, -90.0)], tmp_path
+    )
+    assert _tree_hash(tiny_city) == _tree_hash(again)
+    other = ensure_synthcity(
+        SynthCityConfig(**{**TINY_CITY.__dict__, "seed": 1}),
+        [120],
+        [(50.0, -50.0)],
+        tmp_path,
+    )
+    assert (other / "poses.csv").read_bytes() != (tiny_city / "poses.csv").read_bytes()
+
+
+def test_generated_dataset_loads_with_the_protocol_counts(tiny_city):
+    ds = load_dataset(tiny_city)
+    assert len(ds.drive) == 200 and len(ds.split("test")) == 60
+    assert len(ds.split("train")) == 140 and len(ds.extra) == 60
+    assert set(ds.ground_variants) == {"fov120", "pano"}
+    assert set(ds.aerial_variants) == {"alt50_pitch-50", "alt50_pitch-90"}
+    assert (
+        ds.ground_variants["pano"]["width"] == 4 * ds.ground_variants["fov120"]["width"]
+    )
+    aerial = ds.aerial("alt50_pitch-50")
+    assert len(aerial) == 260
+    # Geotags carry the pairing noise: |noise| averages 4.58 m for σ = 3.65 m.
+    offset = np.linalg.norm(
+        aerial.xy[aerial.positions(ds.drive.aerial_id)] - ds.drive.xy, axis=1
+    )
+    assert 3.0 < offset.mean() < 6.5
+    # The test stretch is the last, continuous part of the drive.
+    assert (ds.drive.split[-60:] == "test").all()
+
+
+def test_adding_a_variant_keeps_what_was_there(tiny_city):
+    before = (tiny_city / "ground" / "fov120" / "000007.png").read_bytes()
+    ensure_synthcity(TINY_CITY, [90], [], tiny_city.parent.parent)
+    ds = load_dataset(tiny_city)
+    assert "fov90" in ds.ground_variants
+    assert (tiny_city / "ground" / "fov120" / "000007.png").read_bytes() == before
+
+
+def test_the_papers_drive_protocol_on_the_default_city():
+    cfg = SynthCityConfig()
+    rng = np.random.default_rng(cfg.seed)
+    city = build_city(cfg.size_m, rng, cfg.roof_matches_facade)
+    assert 1500 < np.hypot(city.size, city.size) < 1600  # the paper's ≈ 1545 m
+    assert 0.2 < (city.kind == BUILDING).mean() < 0.6
+    drive = make_drive(city, cfg, rng)
+    route = drive.route
+    assert len(route.t) == 2546
+    assert (drive.split == "train").sum() == 1679 and (
+        drive.split == "test"
+    ).sum() == 867
+    step = np.linalg.norm(np.diff(route.xy, axis=0), axis=1)
+    assert step.min() >= 1.0 and step.max() <= 3.0
+    speed = step * cfg.image_rate
+    assert 5.0 < speed.mean() < 13.0  # m/s, a city car
+    ix = np.clip(route.xy.astype(int), 0, city.size - 1)
+    assert np.isin(city.kind[ix[:, 1], ix[:, 0]], [ROAD, MARKING]).mean() > 0.99
+    # The test stretch drives streets the training part never drives: only at
+    # crossings do the two come close.
+    test, train = route.xy[drive.split == "test"], route.xy[drive.split == "train"]
+    near = cKDTree(train).query(test)[0] < 8.0
+    assert near.mean() < 0.1
+    # Extra training poses stay away from every test pose.
+    assert cKDTree(test).query(drive.extra.xy)[0].min() >= cfg.extra_min_distance
+    assert len(drive.extra.t) == cfg.extra_poses
+
+
+def test_interleaved_split_alternates_two_train_one_test():
+    cfg = SynthCityConfig(
+        **{**TINY_CITY.__dict__, "split": "interleaved", "interleave_block": 20}
+    )
+    rng = np.random.default_rng(0)
+    drive = make_drive(build_city(cfg.size_m, rng, 0.8), cfg, rng)
+    blocks = drive.split.reshape(-1, 20)[:, 0].tolist()
+    assert blocks[:6] == ["train", "train", "test"] * 2
+    assert (drive.split.reshape(-1, 20) == drive.split.reshape(-1, 20)[:, :1]).all()
+
+
+def test_velocity_and_imu_agree_with_the_poses(tiny_city):
+    ds = load_dataset(tiny_city)
+    drive = ds.drive
+    # Velocity integrates to the displacement between poses (trapezoid rule).
+    dt = np.diff(drive.t)[:, None]
+    moved = 0.5 * (drive.velocity[1:] + drive.velocity[:-1]) * dt
+    np.testing.assert_allclose(moved, drive.displacements(), atol=0.15)
+    imu = drive.imu
+    assert np.allclose(np.diff(imu.t), 0.01)
+    assert abs(imu.acc[:, 2].mean() - 9.81) < 0.2
+    # Integrated gyro z follows the heading change (bias 0.002 rad/s, 40 s).
+    heading = np.unwrap(np.arctan2(drive.velocity[:, 1], drive.velocity[:, 0]))
+    turned = np.sum(imu.gyro[:, 2]) * 0.01
+    assert abs(turned - (heading[-1] - heading[0])) < 0.5
