@@ -332,11 +332,11 @@ def load_dataset(path: str | Path, check_image_files: bool = True) -> Dataset:
         _check_unique(root / "extra_poses.csv", np.r_[drive.ids, extra.ids], "pose id")
 
     apath = root / "aerial.csv"
-    aerial = read_table(apath, AERIAL_COLUMNS, POSITION)
+    variants = manifest.get("aerial_variants", {})
+    aerial = read_table(apath, AERIAL_COLUMNS, POSITION, allow_empty=not variants)
     aerial["xy"], origin = _positions(apath, aerial, origin)
     for key in ("x", "y", "lat", "lon"):
         aerial.pop(key, None)
-    variants = manifest.get("aerial_variants", {})
     unknown = sorted(set(aerial["variant"]) - set(variants))
     if unknown:
         raise CvgraphError(f"{apath}: variant '{unknown[0]}' is not in manifest.json")

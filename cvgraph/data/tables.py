@@ -15,10 +15,13 @@ Columns = dict[str, type]
 
 
 def read_table(
-    path: Path, columns: Columns, optional: Columns | None = None
+    path: Path,
+    columns: Columns,
+    optional: Columns | None = None,
+    allow_empty: bool = False,
 ) -> dict[str, np.ndarray]:
     """Read ``path``; its header must hold every column of ``columns`` and nothing
-    outside ``columns`` and ``optional``."""
+    outside ``columns`` and ``optional``; it must have rows unless ``allow_empty``."""
     optional = optional or {}
     if not path.is_file():
         raise CvgraphError(f"{path}: file not found")
@@ -49,7 +52,7 @@ def read_table(
                 values[name].append(
                     _parse(text.strip(), types[name], path, row_no, name)
                 )
-    if not values[header[0]]:
+    if not values[header[0]] and not allow_empty:
         raise CvgraphError(f"{path}: no rows")
     out = {}
     for name, vals in values.items():

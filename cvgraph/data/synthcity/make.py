@@ -228,6 +228,7 @@ def ensure_synthcity(
             )
     target = data_root / "synthcity" / config_hash(cfg)
     with _locked(target.with_name(target.name + ".lock")):
+        _remove_leftovers(target)
         if not (target / "manifest.json").exists():
             logger.warning("synthcity: generating the city in %s (first use)", target)
             _write_base(cfg, target)
@@ -267,6 +268,13 @@ def ensure_synthcity(
     return target
 
 
+def _remove_leftovers(target: Path) -> None:
+    """Temporary folders of a run that was killed (we hold the lock: none is live)."""
+    for pattern in (f"{target.name}.tmp*", f"{target.name}/*/*.tmp*"):
+        for stale in target.parent.glob(pattern):
+            shutil.rmtree(stale, ignore_errors=True)
+
+
 def _append_aerial_rows(target: Path, name: str, spec: dict) -> None:
     geo = np.load(target / "geotags.npz")
     n = len(geo["xy"])
@@ -281,13 +289,7 @@ def _append_aerial_rows(target: Path, name: str, spec: dict) -> None:
         "altitude": float,
         "variant": str,
     }
-    try:
-        old = read_table(path, cols)
-    except CvgraphError:  # only the header so far
-        old = {
-            k: np.zeros(0, dtype=v if v is not float else np.float64)
-            for k, v in cols.items()
-        }
+    old = read_table(path, cols, allow_empty=True)
     new = {
         "id": np.arange(n),
         "x": geo["xy"][:, 0],

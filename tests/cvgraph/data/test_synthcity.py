@@ -122,3 +122,31 @@ def test_velocity_and_imu_agree_with_the_poses(tiny_city):
     heading = np.unwrap(np.arctan2(drive.velocity[:, 1], drive.velocity[:, 0]))
     turned = np.sum(imu.gyro[:, 2]) * 0.01
     assert abs(turned - (heading[-1] - heading[0])) < 0.5
+
+
+def test_an_interrupted_generation_leaves_nothing_half_written(tmp_path, monkeypatch):
+    import cv2
+
+    from cvgraph.data.synthcity import make
+
+    calls = {"n": 0}
+    real = cv2.imwrite
+
+    def dying(path, img):
+        calls["n"] += 1
+        if calls["n"] > 30:
+            raise KeyboardInterrupt
+        return real(path, img)
+
+    monkeypatch.setattr(make.cv2, "imwrite", dying)
+    with pytest.raises(KeyboardInterrupt):
+        ensure_synthcity(TINY_CITY, [120], [], tmp_path)
+    target = tmp_path / "synthcity" / make.config_hash(TINY_CITY)
+    # The base files landed whole; the half-rendered variant is not visible.
+    ds = load_dataset(target)
+    assert ds.ground_variants == {}
+    assert not (target / "ground" / "fov120").exists()
+    monkeypatch.setattr(make.cv2, "imwrite", real)
+    ensure_synthcity(TINY_CITY, [120], [], tmp_path)
+    assert "fov120" in load_dataset(target).ground_variants
+    assert not list(target.glob("ground/*.tmp*"))
