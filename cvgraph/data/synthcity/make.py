@@ -300,7 +300,7 @@ def _append_aerial_rows(target: Path, name: str, spec: dict) -> None:
         "altitude": np.full(n, float(spec["altitude_m"])),
         "variant": np.array([name] * n),
     }
-    table = {k: np.concatenate([old[k].astype(new[k].dtype), new[k]]) for k in cols}
+    table = {k: np.concatenate([old[k], new[k]]) for k in cols}  # widens strings
     tmp = path.with_name(path.name + f".tmp{os.getpid()}")
     write_table(tmp, table)
     os.replace(tmp, path)

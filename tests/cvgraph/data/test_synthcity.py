@@ -23,13 +23,15 @@ def _tree_hash(root):
 @pytest.fixture(scope="module")
 def tiny_city(tmp_path_factory):
     root = tmp_path_factory.mktemp("data")
-    path = ensure_synthcity(TINY_CITY, [120, 360], [(50.0, -50.0), (50.0, -90.0)], root)
+    path = ensure_synthcity(
+        TINY_CITY, [120, 360], [(50.0, -50.0), (110.0, -90.0)], root
+    )
     return path
 
 
 def test_same_config_and_seed_give_identical_bytes(tiny_city, tmp_path):
     again = ensure_synthcity(
-        TINY_CITY, [120, 360], [(50.0, -50.0), (50.0, -90.0)], tmp_path
+        TINY_CITY, [120, 360], [(50.0, -50.0), (110.0, -90.0)], tmp_path
     )
     assert _tree_hash(tiny_city) == _tree_hash(again)
     other = ensure_synthcity(
@@ -46,7 +48,7 @@ def test_generated_dataset_loads_with_the_protocol_counts(tiny_city):
     assert len(ds.drive) == 200 and len(ds.split("test")) == 60
     assert len(ds.split("train")) == 140 and len(ds.extra) == 60
     assert set(ds.ground_variants) == {"fov120", "pano"}
-    assert set(ds.aerial_variants) == {"alt50_pitch-50", "alt50_pitch-90"}
+    assert set(ds.aerial_variants) == {"alt50_pitch-50", "alt110_pitch-90"}
     assert (
         ds.ground_variants["pano"]["width"] == 4 * ds.ground_variants["fov120"]["width"]
     )
