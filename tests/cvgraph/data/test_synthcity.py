@@ -24,14 +24,14 @@ def _tree_hash(root):
 def tiny_city(tmp_path_factory):
     root = tmp_path_factory.mktemp("data")
     path = ensure_synthcity(
-        TINY_CITY, [120, 360], [(50.0, -50.0), (110.0, -90.0)], root
+        TINY_CITY, [120, 360], [(110.0, -90.0), (50.0, -50.0)], root
     )
     return path
 
 
 def test_same_config_and_seed_give_identical_bytes(tiny_city, tmp_path):
     again = ensure_synthcity(
-        TINY_CITY, [120, 360], [(50.0, -50.0), (110.0, -90.0)], tmp_path
+        TINY_CITY, [120, 360], [(110.0, -90.0), (50.0, -50.0)], tmp_path
     )
     assert _tree_hash(tiny_city) == _tree_hash(again)
     other = ensure_synthcity(
