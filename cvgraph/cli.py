@@ -121,9 +121,10 @@ def _cmd_dataset_show(args: argparse.Namespace) -> int:
     from .data.registry import resolve
     from .data.show import show
 
-    ds = resolve(args.name, load_config(args.config, args.overrides)).load()
+    resolved = resolve(args.name, load_config(args.config, args.overrides))
+    ds = resolved.load()
     out = Path(args.out or f"{ds.name}-overview.png")
-    print(show(ds, out))
+    print(show(ds, out, resolved.ground_variant, resolved.aerial_variant))
     return 0
 
 

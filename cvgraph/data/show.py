@@ -47,40 +47,51 @@ def _pad_to(im: np.ndarray, h: int) -> np.ndarray:
     return np.pad(im, ((0, h - im.shape[0]), (0, 2), (0, 0)))
 
 
-def _pairs_panel(ds: Dataset, n: int = 6, scale: int = 3) -> list[np.ndarray]:
+def _variant_pairs(ds: Dataset, ground: str | None, aerial: str | None) -> list:
+    """Every ground variant with the reference aerial one, then every other
+    aerial variant with the reference ground one."""
+    grounds, aerials = list(ds.ground_variants), list(ds.aerial_variants)
+    if not grounds or not aerials:
+        return []
+    g_ref = ground if ground in grounds else grounds[0]
+    a_ref = aerial if aerial in aerials else aerials[0]
+    return [(g, a_ref) for g in grounds] + [(g_ref, a) for a in aerials if a != a_ref]
+
+
+def _pairs_panel(ds: Dataset, pairs: list, n: int = 6, scale: int = 3) -> list:
     rows = []
     picks = np.linspace(0, len(ds.drive) - 1, n).astype(int)
-    for g in ds.ground_variants:
-        for a in ds.aerial_variants:
-            aerial = ds.aerial(a)
-            pos = aerial.positions(ds.drive.aerial_id[picks])
-            tiles = []
-            for i, j in zip(picks, pos, strict=True):
-                gi = read_image(ds.drive.image_path(g, i))
-                ai = read_image(aerial.image_path(j))
-                h = max(gi.shape[0], ai.shape[0])
-                tiles.append(np.hstack([_pad_to(gi, h), _pad_to(ai, h)]))
-            row = np.hstack(tiles)
-            row = cv2.resize(
-                row, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST
-            )
-            label = np.full((18, row.shape[1], 3), 255, np.uint8)
-            cv2.putText(
-                label,
-                f"ground {g} | aerial {a}",
-                (4, 13),
-                cv2.FONT_HERSHEY_SIMPLEX,
-                0.45,
-                (0, 0, 0),
-                1,
-            )
-            rows.append(np.vstack([label, row]))
+    for g, a in pairs:
+        aerial = ds.aerial(a)
+        pos = aerial.positions(ds.drive.aerial_id[picks])
+        tiles = []
+        for i, j in zip(picks, pos, strict=True):
+            gi = read_image(ds.drive.image_path(g, i))
+            ai = read_image(aerial.image_path(j))
+            h = max(gi.shape[0], ai.shape[0])
+            tiles.append(np.hstack([_pad_to(gi, h), _pad_to(ai, h)]))
+        row = np.hstack(tiles)
+        row = cv2.resize(row, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+        label = np.full((18, row.shape[1], 3), 255, np.uint8)
+        cv2.putText(
+            label,
+            f"ground {g} | aerial {a}",
+            (4, 13),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.45,
+            (0, 0, 0),
+            1,
+        )
+        rows.append(np.vstack([label, row]))
     return rows
 
 
-def show(ds: Dataset, out: Path) -> Path:
-    """Write the overview PNG of ``ds`` to ``out``."""
-    panels = [_map_panel(ds), *_pairs_panel(ds)]
+def show(
+    ds: Dataset, out: Path, ground: str | None = None, aerial: str | None = None
+) -> Path:
+    """Write the overview PNG of ``ds`` to ``out``; ``ground`` and ``aerial`` name
+    the reference variants the others are paired with."""
+    panels = [_map_panel(ds), *_pairs_panel(ds, _variant_pairs(ds, ground, aerial))]
     width = max(p.shape[1] for p in panels)
     padded = [
         np.pad(p, ((0, 6), (0, width - p.shape[1]), (0, 0)), constant_values=255)
