@@ -106,6 +106,26 @@ class SynthCityConfig:
 
 
 @dataclass
+class TrainConfig:
+    """Training CVM-Net-I (``cvgraph train``)."""
+
+    preset: str = "cpu"  # cpu | paper | tiny
+    epochs: int = 24
+    time_budget_s: float = 600.0  # stop (and save) when this is spent
+    batch_size: int = 32
+    lr: float = 1e-3  # peak of the one-cycle schedule
+    weight_decay: float = 1e-4
+    alpha: float = 10.0  # soft-margin triplet weight
+    negative_radius: float = 10.0  # m: closer pairs are the same place, not negatives
+    hard_fraction: float | None = None  # keep only the hardest share of the terms
+    kmeans_init: bool = True  # NetVLAD centroids from k-means on backbone features
+    augment: bool = True
+    val_poses: int = 300  # training-only poses held out for validation recall
+    threads: int = 2
+    seed: int = 0
+
+
+@dataclass
 class Config:
     """The whole resolved configuration."""
 
@@ -113,6 +133,7 @@ class Config:
     runs: int = 5
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     synthcity: SynthCityConfig = field(default_factory=SynthCityConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
     start: StartConfig = field(default_factory=StartConfig)
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
@@ -129,6 +150,7 @@ _CHOICES = {
     "start.mode": ("known", "unknown"),
     "ppf.sigma_o_is": ("variance", "std"),
     "synthcity.split": ("paper", "interleaved"),
+    "train.preset": ("cpu", "paper", "tiny"),
 }
 
 

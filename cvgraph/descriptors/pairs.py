@@ -1,0 +1,62 @@
+"""Ground/aerial image pairs of a split, in memory, for training and embedding."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..data.dataset import Dataset, Sequence, read_image
+
+
+@dataclass(frozen=True, eq=False)
+class Pairs:
+    """``ground (N, H, W, 3)`` and ``aerial (N, h, w, 3)`` uint8, the aerial
+    geotags ``xy (N, 2)`` and the pose positions ``pose_xy (N, 2)``."""
+
+    ground: np.ndarray
+    aerial: np.ndarray
+    xy: np.ndarray
+    pose_xy: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.ground)
+
+    def take(self, idx: np.ndarray) -> Pairs:
+        return Pairs(
+            self.ground[idx], self.aerial[idx], self.xy[idx], self.pose_xy[idx]
+        )
+
+
+def read_ground(seq: Sequence, variant: str) -> np.ndarray:
+    return np.stack([read_image(seq.image_path(variant, i)) for i in range(len(seq))])
+
+
+def read_aerial(
+    ds: Dataset, variant: str, rows: np.ndarray | None = None
+) -> np.ndarray:
+    aerial = ds.aerial(variant)
+    rows = np.arange(len(aerial)) if rows is None else rows
+    return np.stack([read_image(aerial.image_path(i)) for i in rows])
+
+
+def load_pairs(ds: Dataset, seq: Sequence, ground: str, aerial: str) -> Pairs:
+    """Every pose of ``seq`` with its paired aerial image."""
+    amap = ds.aerial(aerial)
+    rows = amap.positions(seq.aerial_id)
+    return Pairs(
+        read_ground(seq, ground), read_aerial(ds, aerial, rows), amap.xy[rows], seq.xy
+    )
+
+
+def training_pairs(ds: Dataset, ground: str, aerial: str) -> Pairs:
+    """The train split of the drive plus the extra training-only poses."""
+    parts = [load_pairs(ds, ds.split("train"), ground, aerial)]
+    if ds.extra is not None:
+        parts.append(load_pairs(ds, ds.extra, ground, aerial))
+    return Pairs(
+        *(
+            np.concatenate([getattr(p, f) for p in parts])
+            for f in ("ground", "aerial", "xy", "pose_xy")
+        )
+    )

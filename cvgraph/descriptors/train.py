@@ -1,0 +1,224 @@
+"""Training CVM-Net-I on a dataset's training pairs, deterministic on the CPU,
+within an epoch and time budget, resumable, validation recall every epoch."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm import tqdm
+
+from ..errors import CvgraphError
+from ..evidence.recall import ranks_of_true_pairs, recall_at
+from .loss import soft_margin_triplet
+from .model import PRESETS, CVMNet
+from .pairs import Pairs
+
+logger = logging.getLogger("cvgraph")
+MEAN, STD = 0.45, 0.25
+
+
+def to_tensor(images: np.ndarray) -> torch.Tensor:
+    """uint8 ``(N, H, W, 3)`` → normalised float ``(N, 3, H, W)``."""
+    x = torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float()
+    return (x / 255.0 - MEAN) / STD
+
+
+@torch.no_grad()
+def embed(
+    model: CVMNet, images: np.ndarray, branch: str, batch: int = 256
+) -> np.ndarray:
+    """Descriptors ``(N, D)`` float32 of ``images`` through ``branch``."""
+    model.eval()
+    fn = model.embed_ground if branch == "ground" else model.embed_aerial
+    out = [fn(to_tensor(images[s : s + batch])) for s in range(0, len(images), batch)]
+    return torch.cat(out).numpy().astype(np.float32)
+
+
+def validation_recall(model: CVMNet, pairs: Pairs) -> dict:
+    g = embed(model, pairs.ground, "ground")
+    a = embed(model, pairs.aerial, "aerial")
+    ranks = ranks_of_true_pairs(g, a, np.arange(len(a)))
+    return {
+        "recall_top1pct": recall_at(ranks, len(a), 1.0),
+        "recall_top10pct": recall_at(ranks, len(a), 10.0),
+    }
+
+
+def _augment(g: torch.Tensor, a: torch.Tensor, gen: torch.Generator, dihedral: bool):
+    """Honest augmentation: mirror both views together; shift the aerial view by
+    up to 3 px; with a panorama and a top-down view, also rotate by 90° steps."""
+    b = g.shape[0]
+    flip = torch.rand(b, generator=gen) < 0.5
+    g = torch.where(flip[:, None, None, None], g.flip(3), g)
+    a = torch.where(flip[:, None, None, None], a.flip(3), a)
+    if dihedral:
+        k = int(torch.randint(4, (1,), generator=gen))
+        a = torch.rot90(a, k, dims=(2, 3))
+        g = torch.roll(g, shifts=-k * g.shape[3] // 4, dims=3)
+    pad = 3
+    ap = F.pad(a, (pad, pad, pad, pad), mode="replicate")
+    dx, dy = (int(v) for v in torch.randint(0, 2 * pad + 1, (2,), generator=gen))
+    a = ap[:, :, dy : dy + a.shape[2], dx : dx + a.shape[3]]
+    return g, a
+
+
+def _kmeans_init(model: CVMNet, pairs: Pairs, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    pick = rng.choice(len(pairs), size=min(256, len(pairs)), replace=False)
+    with torch.no_grad():
+        model.eval()
+        for branch, vlad, imgs in (
+            (model.ground, model.ground_vlad, pairs.ground),
+            (model.aerial, model.aerial_vlad, pairs.aerial),
+        ):
+            f = branch(to_tensor(imgs[pick]))
+            f = f.permute(0, 2, 3, 1).reshape(-1, f.shape[1]).numpy()
+            f = f[rng.choice(len(f), size=min(20000, len(f)), replace=False)]
+            vlad.init_centroids(f, seed)
+
+
+def run_hash(cfg, data_key: str) -> str:
+    blob = json.dumps(
+        {"train": dataclasses.asdict(cfg), "data": data_key}, sort_keys=True
+    )
+    return hashlib.sha256(blob.encode()).hexdigest()[:12]
+
+
+def train(
+    pairs: Pairs,
+    val: Pairs | None,
+    cfg,
+    out_dir: Path,
+    panorama: bool = False,
+    top_down: bool = False,
+    progress: bool = True,
+) -> dict:
+    """Train and save ``model.safetensors`` + ``model.json`` in ``out_dir``; a
+    ``checkpoint.pt`` there from an interrupted run of the same config resumes."""
+    from safetensors.torch import save_file
+
+    if cfg.preset not in PRESETS:
+        raise CvgraphError(f"train.preset: unknown '{cfg.preset}'")
+    if len(pairs) < cfg.batch_size:
+        raise CvgraphError(f"train: {len(pairs)} pairs, fewer than a batch")
+    torch.set_num_threads(cfg.threads)
+    torch.manual_seed(cfg.seed)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    model = CVMNet(PRESETS[cfg.preset], panorama=panorama)
+    steps_per_epoch = len(pairs) // cfg.batch_size
+    opt = torch.optim.AdamW(
+        model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
+    )
+    sched = torch.optim.lr_scheduler.OneCycleLR(
+        opt, max_lr=cfg.lr, total_steps=cfg.epochs * steps_per_epoch, pct_start=0.25
+    )
+    gen = torch.Generator().manual_seed(cfg.seed)
+    start_epoch, history, spent = 0, [], 0.0
+    ckpt = out_dir / "checkpoint.pt"
+    if ckpt.exists():
+        state = torch.load(ckpt, weights_only=True)
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
+        gen.set_state(state["generator"])
+        start_epoch = int(state["epoch"]) + 1
+        history = json.loads(state["history"])
+        spent = float(state["spent"])
+        logger.warning("train: resuming at epoch %d from %s", start_epoch + 1, ckpt)
+    elif cfg.kmeans_init:
+        _kmeans_init(model, pairs, cfg.seed)
+    xy = torch.from_numpy(pairs.xy).float()
+    g_all, a_all = pairs.ground, pairs.aerial
+    for epoch in range(start_epoch, cfg.epochs):
+        t0 = time.perf_counter()
+        model.train()
+        order = torch.randperm(len(pairs), generator=gen).numpy()
+        losses = []
+        bar = tqdm(
+            range(steps_per_epoch),
+            desc=f"train epoch {epoch + 1}/{cfg.epochs}",
+            disable=not progress or None,
+            leave=False,
+        )
+        for s in bar:
+            idx = order[s * cfg.batch_size : (s + 1) * cfg.batch_size]
+            g, a = to_tensor(g_all[idx]), to_tensor(a_all[idx])
+            if cfg.augment:
+                g, a = _augment(g, a, gen, dihedral=panorama and top_down)
+            same = torch.cdist(xy[idx], xy[idx]) < cfg.negative_radius
+            dg, da = model(g, a)
+            loss = soft_margin_triplet(dg, da, cfg.alpha, same, cfg.hard_fraction)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            sched.step()
+            losses.append(loss.item())
+            bar.set_postfix(loss=f"{np.mean(losses[-20:]):.3f}")
+        spent += time.perf_counter() - t0
+        record = {"epoch": epoch + 1, "loss": float(np.mean(losses)), "seconds": spent}
+        if val is not None and len(val) > 1:
+            record.update(validation_recall(model, val))
+        history.append(record)
+        logger.info("train: %s", record)
+        state = {
+            "model": model.state_dict(),
+            "optimizer": opt.state_dict(),
+            "scheduler": sched.state_dict(),
+            "generator": gen.get_state(),
+            "epoch": epoch,
+            "history": json.dumps(history),
+            "spent": spent,
+        }
+        tmp = ckpt.with_name(f"checkpoint.tmp{os.getpid()}")
+        torch.save(state, tmp)
+        os.replace(tmp, ckpt)
+        if spent >= cfg.time_budget_s and epoch + 1 < cfg.epochs:
+            logger.warning(
+                "train: time budget %.0f s spent after epoch %d",
+                cfg.time_budget_s,
+                epoch + 1,
+            )
+            break
+    save_file(model.state_dict(), str(out_dir / "model.safetensors"))
+    meta = {
+        "preset": PRESETS[cfg.preset].as_dict(),
+        "panorama": panorama,
+        "train": dataclasses.asdict(cfg),
+        "history": history,
+    }
+    (out_dir / "model.json").write_text(json.dumps(meta, indent=2))
+    ckpt.unlink(missing_ok=True)
+    return meta
+
+
+def load_model(out_dir: Path) -> CVMNet:
+    """A trained model from ``model.safetensors`` + ``model.json``."""
+    from safetensors.torch import load_file
+
+    from .model import Preset
+
+    meta_path = out_dir / "model.json"
+    if not meta_path.is_file():
+        raise CvgraphError(f"{out_dir}: no trained model (model.json) there")
+    meta = json.loads(meta_path.read_text())
+    preset = meta["preset"]
+    preset = Preset(
+        **{
+            **preset,
+            "ground_blocks": tuple(preset["ground_blocks"]),
+            "aerial_blocks": tuple(preset["aerial_blocks"]),
+        }
+    )
+    model = CVMNet(preset, panorama=meta.get("panorama", False))
+    model.load_state_dict(load_file(str(out_dir / "model.safetensors")))
+    model.eval()
+    return model

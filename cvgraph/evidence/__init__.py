@@ -1,0 +1,1 @@
+"""Evidence shared by every estimator: FAISS retrieval, recall, position fixes."""
