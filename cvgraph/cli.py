@@ -128,6 +128,129 @@ def _cmd_dataset_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _resolved_dataset(args: argparse.Namespace):
+    from .config import load_config
+    from .data.registry import resolve
+
+    cfg = load_config(args.config, args.overrides)
+    resolved = resolve(args.dataset, cfg)
+    return cfg, resolved, resolved.load()
+
+
+def _cmd_train(args: argparse.Namespace) -> int:
+    import json
+
+    from .descriptors.pipeline import ensure_model
+
+    cfg, resolved, ds = _resolved_dataset(args)
+    out = ensure_model(resolved, ds, cfg.train, progress=not args.quiet)
+    meta = json.loads((out / "model.json").read_text())
+    last = meta["history"][-1]
+    print(f"model: {out}")
+    print("last epoch: " + ", ".join(f"{k} {v:.4g}" for k, v in last.items()))
+    return 0
+
+
+def _descriptors(args, cfg, resolved, ds):
+    from pathlib import Path
+
+    from .descriptors.pipeline import descriptors_from_file, ensure_descriptors
+
+    if getattr(args, "descriptors", None):
+        return descriptors_from_file(resolved, ds, Path(args.descriptors))
+    return ensure_descriptors(resolved, ds, cfg.train, progress=not args.quiet)
+
+
+def _cmd_embed(args: argparse.Namespace) -> int:
+    cfg, resolved, ds = _resolved_dataset(args)
+    d = _descriptors(args, cfg, resolved, ds)
+    print(f"{len(d.ground)} ground and {len(d.aerial)} aerial descriptors, D = {d.dim}")
+    return 0
+
+
+def _cmd_recall(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    import numpy as np
+
+    from .evidence.recall import split_recall
+
+    cfg, resolved, ds = _resolved_dataset(args)
+    d = _descriptors(args, cfg, resolved, ds)
+    train_xy = ds.split("train").xy
+    if ds.extra is not None:
+        train_xy = np.vstack([train_xy, ds.extra.xy])
+    reports = {
+        s: split_recall(
+            ds,
+            s,
+            resolved.aerial_variant,
+            d,
+            far_from=train_xy if s == "test" else None,
+        )
+        for s in resolved.splits
+    }
+    head = reports.get("test") or next(iter(reports.values()))
+    out = {**head, "dataset": str(ds.root), "descriptors": d.model, "splits": reports}
+    plot = Path(args.plot or f"recall-{Path(args.dataset).name}.png")
+    _plot_recall(reports, plot)
+    out["plot"] = str(plot)
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    for s, r in reports.items():
+        line = (
+            f"{s:9s} recall@top-1% {r['recall_top1pct']:.3f}  "
+            f"@top-10% {r['recall_top10pct']:.3f}  ({r['n_queries']} queries)"
+        )
+        far = r.get("beyond_50m")
+        if far and far["n_queries"]:
+            line += (
+                f"  | >50 m from training: {far['recall_top1pct']:.3f} / "
+                f"{far['recall_top10pct']:.3f} ({far['n_queries']})"
+            )
+        print(line)
+    print(f"curve: {plot}")
+    return 0
+
+
+def _plot_recall(reports: dict, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.5))
+    for s, r in reports.items():
+        ax.plot(r["curve"]["percent"], r["curve"]["recall"], label=s)
+    ax.set_xscale("log")
+    ax.set_xlabel("top-k % of the aerial database")
+    ax.set_ylabel("recall")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    tmp = path.with_name(path.stem + ".tmp.png")
+    fig.savefig(tmp, dpi=120)
+    plt.close(fig)
+    tmp.replace(path)
+
+
+def _cmd_descriptors_import(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .descriptors.pipeline import import_descriptors
+
+    _, resolved, ds = _resolved_dataset(args)
+    aerial = Path(args.aerial) if args.aerial else None
+    d, where = import_descriptors(resolved, ds, Path(args.file), aerial)
+    print(
+        f"imported {len(d.ground)} ground and {len(d.aerial)} aerial descriptors "
+        f"(D = {d.dim}) into {where}"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
     parser = argparse.ArgumentParser(
@@ -164,6 +287,44 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="PNG path (default: NAME-overview.png)")
     _add_config_args(p)
     p.set_defaults(func=_cmd_dataset_show)
+
+    def dataset_command(name: str, help: str, default: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help)
+        p.add_argument(
+            "--dataset", default=default, help=f"name or path (default {default})"
+        )
+        p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+        _add_config_args(p)
+        return p
+
+    p = dataset_command(
+        "train", "train CVM-Net-I on a dataset's training pairs", "synthcity_train"
+    )
+    p.set_defaults(func=_cmd_train)
+    p = dataset_command(
+        "embed", "compute and cache descriptors (training if needed)", "synthcity"
+    )
+    p.add_argument("--descriptors", help="use this descriptor file instead")
+    p.set_defaults(func=_cmd_embed)
+    p = dataset_command(
+        "recall",
+        "retrieval recall at top-1 % / top-10 % and its curve",
+        "synthcity_test",
+    )
+    p.add_argument("--descriptors", help="use this descriptor file instead")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.add_argument("--plot", help="curve PNG (default recall-NAME.png)")
+    p.set_defaults(func=_cmd_recall)
+    desc = sub.add_parser("descriptors", help="descriptors made by another network")
+    dsc = desc.add_subparsers(
+        dest="descriptors_command", metavar="ACTION", required=True
+    )
+    p = dsc.add_parser("import", help="check and store .npy/.npz/.h5/.mat descriptors")
+    p.add_argument("file")
+    p.add_argument("--aerial", help="the aerial .npy when FILE is the ground .npy")
+    p.add_argument("--dataset", default="synthcity", help="name or path")
+    _add_config_args(p)
+    p.set_defaults(func=_cmd_descriptors_import)
     return parser
 
 

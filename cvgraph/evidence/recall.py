@@ -48,3 +48,50 @@ def recall_curve(
     if percents is None:
         percents = np.r_[np.arange(0.1, 1.0, 0.1), np.arange(1, 101, 1.0)]
     return percents, np.array([recall_at(ranks, n_database, p) for p in percents])
+
+
+def split_recall(
+    ds,
+    split: str,
+    aerial_variant: str,
+    descriptors,
+    far_from=None,
+    far_metres: float = 50.0,
+) -> dict:
+    """Recall of one split as the paper measures it: its ground descriptors
+    against its own paired aerial images. ``far_from (M, 2)``: also report the
+    queries more than ``far_metres`` from all of these positions."""
+    drive = ds.drive
+    rows = (
+        np.flatnonzero(drive.split == split)
+        if split != "complete"
+        else np.arange(len(drive))
+    )
+    aerial = ds.aerial(aerial_variant)
+    db_rows = aerial.positions(drive.aerial_id[rows])
+    ranks = ranks_of_true_pairs(
+        descriptors.ground[rows], descriptors.aerial[db_rows], np.arange(len(rows))
+    )
+    n = len(rows)
+    percents, curve = recall_curve(ranks, n)
+    out = {
+        "split": split,
+        "n_queries": int(n),
+        "n_aerial": int(n),
+        "recall_top1pct": recall_at(ranks, n, 1.0),
+        "recall_top10pct": recall_at(ranks, n, 10.0),
+        "curve": {
+            "percent": percents.round(2).tolist(),
+            "recall": curve.round(4).tolist(),
+        },
+    }
+    if far_from is not None and len(far_from):
+        from scipy.spatial import cKDTree
+
+        far = cKDTree(far_from).query(drive.xy[rows])[0] > far_metres
+        out[f"beyond_{int(far_metres)}m"] = {
+            "n_queries": int(far.sum()),
+            "recall_top1pct": recall_at(ranks[far], n, 1.0) if far.any() else None,
+            "recall_top10pct": recall_at(ranks[far], n, 10.0) if far.any() else None,
+        }
+    return out

@@ -1,0 +1,143 @@
+"""The descriptor stage as cached steps: a trained model per dataset variant and
+training config, and descriptors per (model, dataset), both under the data root.
+
+Each step returns what exists when its inputs have not changed, and makes it
+(saying so) when they have.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+from pathlib import Path
+
+import numpy as np
+
+from ..data.dataset import Dataset
+from ..data.registry import Resolved, data_root
+from ..errors import CvgraphError
+from .store import Descriptors, check_against, load_descriptors, read_external
+
+logger = logging.getLogger("cvgraph")
+
+
+def dataset_key(resolved: Resolved) -> str:
+    """Identity of the data a model sees: the dataset's files and the variants."""
+    digest = hashlib.sha256()
+    for name in ("manifest.json", "poses.csv", "extra_poses.csv", "aerial.csv"):
+        path = resolved.path / name
+        if path.is_file():
+            digest.update(path.read_bytes() if name != "manifest.json" else b"")
+    digest.update(f"{resolved.ground_variant}|{resolved.aerial_variant}".encode())
+    return digest.hexdigest()[:12]
+
+
+def _file_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()[:12]
+
+
+def model_dir(resolved: Resolved, train_cfg) -> Path:
+    from .train import run_hash
+
+    return data_root() / "models" / f"{dataset_key(resolved)}-{run_hash(train_cfg, '')}"
+
+
+def ensure_model(
+    resolved: Resolved, ds: Dataset, train_cfg, progress: bool = True
+) -> Path:
+    """A trained model for this dataset variant and config (training it if none)."""
+    from .pairs import training_pairs
+    from .train import train
+
+    out = model_dir(resolved, train_cfg)
+    if (out / "model.json").is_file():
+        return out
+    logger.warning(
+        "no trained model for %s (%s, %s): training one now (budget %.0f s) into %s",
+        ds.name,
+        resolved.ground_variant,
+        resolved.aerial_variant,
+        train_cfg.time_budget_s,
+        out,
+    )
+    pairs = training_pairs(ds, resolved.ground_variant, resolved.aerial_variant)
+    n_val = min(train_cfg.val_poses, len(pairs) // 5)
+    keep = np.arange(len(pairs) - n_val)
+    val = pairs.take(np.arange(len(pairs) - n_val, len(pairs))) if n_val > 1 else None
+    pano = ds.ground_variants[resolved.ground_variant].get("fov_deg", 0) >= 360
+    pitch = ds.aerial_variants[resolved.aerial_variant].get("pitch_deg", -90)
+    train(
+        pairs.take(keep),
+        val,
+        train_cfg,
+        out,
+        panorama=pano,
+        top_down=pitch <= -89.5,
+        progress=progress,
+    )
+    return out
+
+
+def ensure_descriptors(
+    resolved: Resolved, ds: Dataset, train_cfg, progress: bool = True
+) -> Descriptors:
+    """Descriptors of the drive and of every aerial image of the variant, from
+    the project's network (cached per model and dataset)."""
+    from .pairs import read_aerial, read_ground
+    from .train import embed, load_model
+
+    mdir = ensure_model(resolved, ds, train_cfg, progress)
+    mkey = _file_hash(mdir / "model.safetensors")
+    cache = data_root() / "descriptors" / dataset_key(resolved) / f"cvmnet-{mkey}.npz"
+    if cache.is_file():
+        return load_descriptors(cache)
+    model = load_model(mdir)
+    ground = embed(model, read_ground(ds.drive, resolved.ground_variant), "ground")
+    aerial = embed(model, read_aerial(ds, resolved.aerial_variant), "aerial")
+    meta = json.loads((mdir / "model.json").read_text())
+    ident = {
+        "name": "cvmnet-i",
+        "preset": meta["preset"]["name"],
+        "weights": mkey,
+        "model_dir": str(mdir),
+        "trained_on": ds.name,
+    }
+    return load_descriptors(Descriptors(ground, aerial, ident).save(cache))
+
+
+def import_descriptors(
+    resolved: Resolved, ds: Dataset, path: Path, aerial_path: Path | None = None
+) -> tuple[Descriptors, Path]:
+    """Descriptors made by another network, checked against the dataset and
+    stored beside the project's own; returns them and where they went."""
+    ground, aerial = read_external(path, aerial_path)
+    n_extra = 0 if ds.extra is None else len(ds.extra)
+    n_aerial = len(ds.aerial(resolved.aerial_variant))
+    ground, aerial = check_against(
+        ground, aerial, len(ds.drive), n_extra, n_aerial, path
+    )
+    key = _file_hash(path)
+    ident = {"name": "imported", "file": str(path), "sha": key}
+    out = data_root() / "descriptors" / dataset_key(resolved) / f"imported-{key}.npz"
+    return Descriptors(ground, aerial, ident), Descriptors(ground, aerial, ident).save(
+        out
+    )
+
+
+def descriptors_from_file(resolved: Resolved, ds: Dataset, path: Path) -> Descriptors:
+    """``--descriptors FILE``: a project npz, or any importable file."""
+    if path.suffix == ".npz":
+        try:
+            d = load_descriptors(path)
+            n_aerial = len(ds.aerial(resolved.aerial_variant))
+            n_extra = 0 if ds.extra is None else len(ds.extra)
+            g, a = check_against(
+                d.ground, d.aerial, len(ds.drive), n_extra, n_aerial, path
+            )
+            return Descriptors(g, a, d.model)
+        except KeyError:
+            pass
+    if not path.is_file():
+        raise CvgraphError(f"{path}: file not found")
+    return import_descriptors(resolved, ds, path)[0]

@@ -1,0 +1,156 @@
+"""Descriptor sets on disk (float32 npz, no pickle) and import from other tools.
+
+A set holds ``ground (T, D)`` — one row per pose of the drive, in poses.csv
+order, optionally followed by the extra poses — and ``aerial (N, D)``, one row
+per aerial image of one variant in aerial.csv order, plus the identity of the
+model that made them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import CvgraphError
+
+GROUND_KEYS = ("ground", "grd_global_descriptor", "grd_descriptors", "query")
+AERIAL_KEYS = ("aerial", "sat_global_descriptor", "sat_descriptors", "database")
+
+
+@dataclass(frozen=True, eq=False)
+class Descriptors:
+    """Ground and aerial descriptors of one dataset variant, and their origin."""
+
+    ground: np.ndarray
+    aerial: np.ndarray
+    model: dict = field(default_factory=dict)
+
+    @property
+    def dim(self) -> int:
+        return self.ground.shape[1]
+
+    def save(self, path: Path) -> Path:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.stem + f".tmp{os.getpid()}.npz")
+        np.savez(
+            tmp,
+            ground=self.ground.astype(np.float32),
+            aerial=self.aerial.astype(np.float32),
+            model=np.array(json.dumps(self.model)),
+        )
+        os.replace(tmp, path)
+        return path
+
+
+def load_descriptors(path: Path) -> Descriptors:
+    """A set saved by ``Descriptors.save``."""
+    with np.load(path, allow_pickle=False) as f:
+        return Descriptors(f["ground"], f["aerial"], json.loads(str(f["model"])))
+
+
+def _pick(keys: list[str], wanted: tuple[str, ...], path: Path, what: str) -> str:
+    for k in wanted:
+        if k in keys:
+            return k
+    raise CvgraphError(
+        f"{path}: no {what} descriptors (looked for {', '.join(wanted)}; "
+        f"found {', '.join(keys) or 'nothing'})"
+    )
+
+
+def read_external(
+    path: Path, aerial_path: Path | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(ground, aerial)`` arrays from .npz, .npy (+ ``aerial_path``), HDF5 or
+    the .mat files of the original CVM-Net code (MATLAB v5 or v7.3)."""
+    if not path.is_file():
+        raise CvgraphError(f"{path}: file not found")
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".npy":
+            if aerial_path is None:
+                raise CvgraphError(
+                    f"{path}: a .npy holds one array; give --aerial FILE.npy"
+                )
+            return np.load(path, allow_pickle=False), np.load(
+                aerial_path, allow_pickle=False
+            )
+        if suffix == ".npz":
+            with np.load(path, allow_pickle=False) as f:
+                keys = list(f.keys())
+                return (
+                    f[_pick(keys, GROUND_KEYS, path, "ground")],
+                    f[_pick(keys, AERIAL_KEYS, path, "aerial")],
+                )
+        if suffix in (".h5", ".hdf5", ".mat"):
+            if suffix == ".mat":
+                try:
+                    from scipy.io import loadmat
+
+                    m = loadmat(path)
+                    keys = [k for k in m if not k.startswith("__")]
+                    return (
+                        m[_pick(keys, GROUND_KEYS, path, "ground")],
+                        m[_pick(keys, AERIAL_KEYS, path, "aerial")],
+                    )
+                except NotImplementedError:  # MATLAB v7.3 is HDF5, stored transposed
+                    g, a = _read_h5(path)
+                    return g.T, a.T
+            return _read_h5(path)
+    except (OSError, ValueError) as exc:
+        raise CvgraphError(f"{path}: cannot read descriptors ({exc})") from None
+    raise CvgraphError(f"{path}: unknown descriptor file type (.npy, .npz, .h5, .mat)")
+
+
+def _read_h5(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        keys = list(f.keys())
+        return (
+            np.asarray(f[_pick(keys, GROUND_KEYS, path, "ground")]),
+            np.asarray(f[_pick(keys, AERIAL_KEYS, path, "aerial")]),
+        )
+
+
+def check_against(
+    ground: np.ndarray,
+    aerial: np.ndarray,
+    n_drive: int,
+    n_extra: int,
+    n_aerial: int,
+    path: Path,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Counts, dimension and finiteness against the dataset; float32 out. A
+    ground set with the extra poses too is cut to the drive."""
+    for name, arr in (("ground", ground), ("aerial", aerial)):
+        if arr.ndim != 2:
+            raise CvgraphError(
+                f"{path}: {name} descriptors must be 2-D, got {arr.shape}"
+            )
+        if not np.issubdtype(arr.dtype, np.floating):
+            raise CvgraphError(
+                f"{path}: {name} descriptors are {arr.dtype}, not floats"
+            )
+        bad = ~np.isfinite(arr)
+        if bad.any():
+            row = int(np.argwhere(bad)[0][0])
+            raise CvgraphError(f"{path}: {name} descriptor row {row} is not finite")
+    if ground.shape[1] != aerial.shape[1]:
+        raise CvgraphError(
+            f"{path}: ground dimension {ground.shape[1]} != aerial {aerial.shape[1]}"
+        )
+    if len(ground) not in (n_drive, n_drive + n_extra):
+        raise CvgraphError(
+            f"{path}: {len(ground)} ground descriptors; the dataset has {n_drive} "
+            f"drive poses (or {n_drive + n_extra} with the extra poses)"
+        )
+    if len(aerial) != n_aerial:
+        raise CvgraphError(
+            f"{path}: {len(aerial)} aerial descriptors for {n_aerial} aerial images"
+        )
+    return ground[:n_drive].astype(np.float32), aerial.astype(np.float32)
