@@ -110,7 +110,7 @@ class TrainConfig:
     """Training CVM-Net-I (``cvgraph train``)."""
 
     preset: str = "cpu"  # cpu | paper | tiny
-    epochs: int = 24
+    epochs: int = 12
     time_budget_s: float = 600.0  # stop (and save) when this is spent
     batch_size: int = 32
     lr: float = 1e-3  # peak of the one-cycle schedule

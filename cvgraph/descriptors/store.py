@@ -88,6 +88,11 @@ def read_external(
                 )
         if suffix in (".h5", ".hdf5", ".mat"):
             if suffix == ".mat":
+                import h5py
+
+                if h5py.is_hdf5(path):  # MATLAB v7.3 is HDF5, stored transposed
+                    g, a = _read_h5(path)
+                    return g.T, a.T
                 try:
                     from scipy.io import loadmat
 
@@ -97,9 +102,10 @@ def read_external(
                         m[_pick(keys, GROUND_KEYS, path, "ground")],
                         m[_pick(keys, AERIAL_KEYS, path, "aerial")],
                     )
-                except NotImplementedError:  # MATLAB v7.3 is HDF5, stored transposed
-                    g, a = _read_h5(path)
-                    return g.T, a.T
+                except NotImplementedError as exc:
+                    raise CvgraphError(
+                        f"{path}: cannot read this .mat ({exc})"
+                    ) from None
             return _read_h5(path)
     except (OSError, ValueError) as exc:
         raise CvgraphError(f"{path}: cannot read descriptors ({exc})") from None

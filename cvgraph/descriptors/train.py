@@ -118,9 +118,13 @@ def train(
     opt = torch.optim.AdamW(
         model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay
     )
-    sched = torch.optim.lr_scheduler.OneCycleLR(
-        opt, max_lr=cfg.lr, total_steps=cfg.epochs * steps_per_epoch, pct_start=0.25
-    )
+    total = cfg.epochs * steps_per_epoch
+    if total >= 4:
+        sched = torch.optim.lr_scheduler.OneCycleLR(
+            opt, max_lr=cfg.lr, total_steps=total, pct_start=max(0.25, 2 / total)
+        )
+    else:  # too few steps for a warm-up and a decay
+        sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda _: 1.0)
     gen = torch.Generator().manual_seed(cfg.seed)
     start_epoch, history, spent = 0, [], 0.0
     ckpt = out_dir / "checkpoint.pt"

@@ -3,7 +3,7 @@ import logging
 
 import numpy as np
 import pytest
-from conftest import run_filter
+from testdata import run_filter
 
 import cvgraph_pf as pf
 from cvgraph_pf.resampling import sus

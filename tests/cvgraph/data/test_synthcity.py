@@ -2,8 +2,8 @@ import hashlib
 
 import numpy as np
 import pytest
-from conftest import TINY_CITY
 from scipy.spatial import cKDTree
+from testdata import TINY_CITY
 
 from cvgraph.config import SynthCityConfig
 from cvgraph.data import load_dataset

@@ -1,8 +1,9 @@
+"""Helpers shared by the tests: small datasets and a filter loop."""
+
 import json
 
 import cv2
 import numpy as np
-import pytest
 
 from cvgraph.config import SynthCityConfig
 from cvgraph.data.tables import write_table
@@ -70,6 +71,13 @@ def write_tiny(root):
     return root
 
 
-@pytest.fixture
-def tiny(tmp_path):
-    return write_tiny(tmp_path / "tiny")
+def run_filter(filt, truth, motions, queries, prior):
+    """Run ``filt`` over a drive; return estimates, stds and dead reckoning."""
+    b = filt.start(prior)
+    est, std, dr = [b.mean], [b.std], [prior.mean.copy()]
+    for t in range(1, len(truth)):
+        b = filt.step(motions[t - 1], queries[t])
+        est.append(b.mean)
+        std.append(b.std)
+        dr.append(dr[-1] + motions[t - 1].delta)
+    return np.array(est), np.array(std), np.array(dr)

@@ -1,0 +1,103 @@
+import h5py
+import numpy as np
+import pytest
+from scipy.io import savemat
+
+from cvgraph.config import load_config
+from cvgraph.data.registry import resolve
+from cvgraph.descriptors.pipeline import descriptors_from_file, import_descriptors
+from cvgraph.descriptors.store import Descriptors, load_descriptors
+from cvgraph.errors import CvgraphError
+
+
+@pytest.fixture
+def env(tiny, tmp_path, monkeypatch):
+    monkeypatch.setenv("CVGRAPH_DATA", str(tmp_path / "root"))
+    resolved = resolve(str(tiny), load_config())
+    return resolved, resolved.load(), tmp_path
+
+
+def _arrays(d=5, seed=0):
+    rng = np.random.default_rng(seed)
+    return rng.normal(size=(3, d)).astype(np.float32), rng.normal(size=(3, d)).astype(
+        np.float32
+    )
+
+
+def test_each_file_type_imports(env):
+    resolved, ds, tmp = env
+    g, a = _arrays()
+    np.save(tmp / "g.npy", g)
+    np.save(tmp / "a.npy", a)
+    np.savez(tmp / "d.npz", ground=g, aerial=a)
+    with h5py.File(tmp / "d.h5", "w") as f:
+        f["ground"], f["aerial"] = g, a
+    savemat(tmp / "cvm.mat", {"grd_global_descriptor": g, "sat_global_descriptor": a})
+    with h5py.File(tmp / "v73.mat", "w") as f:  # MATLAB v7.3: HDF5, column-major
+        f["grd_global_descriptor"], f["sat_global_descriptor"] = g.T, a.T
+    for name, extra in [
+        ("g.npy", tmp / "a.npy"),
+        ("d.npz", None),
+        ("d.h5", None),
+        ("cvm.mat", None),
+        ("v73.mat", None),
+    ]:
+        d, where = import_descriptors(resolved, ds, tmp / name, extra)
+        np.testing.assert_array_equal(d.ground, g)
+        np.testing.assert_array_equal(d.aerial, a)
+        np.testing.assert_array_equal(load_descriptors(where).ground, g)
+
+
+@pytest.mark.parametrize(
+    ("ground", "aerial", "message"),
+    [
+        (
+            np.zeros((4, 5), np.float32),
+            np.zeros((3, 5), np.float32),
+            "4 ground descriptors",
+        ),
+        (
+            np.zeros((3, 5), np.float32),
+            np.zeros((2, 5), np.float32),
+            "2 aerial descriptors",
+        ),
+        (
+            np.zeros((3, 5), np.float32),
+            np.zeros((3, 6), np.float32),
+            "dimension 5 != aerial 6",
+        ),
+        (np.zeros((3, 5), np.int64), np.zeros((3, 5), np.float32), "not floats"),
+        (np.zeros(3, np.float32), np.zeros((3, 5), np.float32), "must be 2-D"),
+        (
+            np.array([[0, 0], [np.nan, 0], [0, 0]], np.float32),
+            np.zeros((3, 2), np.float32),
+            "ground descriptor row 1 is not finite",
+        ),
+    ],
+)
+def test_bad_descriptors_are_refused_clearly(env, ground, aerial, message):
+    resolved, ds, tmp = env
+    np.savez(tmp / "bad.npz", ground=ground, aerial=aerial)
+    with pytest.raises(CvgraphError, match=message):
+        import_descriptors(resolved, ds, tmp / "bad.npz")
+
+
+def test_missing_keys_and_files_are_named(env):
+    resolved, ds, tmp = env
+    np.savez(tmp / "odd.npz", foo=np.zeros((3, 2)))
+    with pytest.raises(CvgraphError, match=r"no ground descriptors.*found foo"):
+        import_descriptors(resolved, ds, tmp / "odd.npz")
+    with pytest.raises(CvgraphError, match="file not found"):
+        import_descriptors(resolved, ds, tmp / "nope.npz")
+    np.save(tmp / "only.npy", np.zeros((3, 2), np.float32))
+    with pytest.raises(CvgraphError, match="give --aerial"):
+        import_descriptors(resolved, ds, tmp / "only.npy")
+
+
+def test_a_saved_set_round_trips(env):
+    resolved, ds, tmp = env
+    g, a = _arrays(seed=3)
+    path = Descriptors(g, a, {"name": "x"}).save(tmp / "set.npz")
+    back = descriptors_from_file(resolved, ds, path)
+    np.testing.assert_array_equal(back.aerial, a)
+    assert back.model == {"name": "x"}

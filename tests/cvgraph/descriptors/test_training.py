@@ -1,0 +1,111 @@
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+from safetensors.torch import load_file
+from testdata import TINY_CITY
+
+from cvgraph.config import TrainConfig
+from cvgraph.data import load_dataset
+from cvgraph.data.synthcity.make import ensure_synthcity
+from cvgraph.descriptors import train as train_mod
+from cvgraph.descriptors.pairs import Pairs, load_pairs, training_pairs
+from cvgraph.descriptors.train import embed, load_model, train
+from cvgraph.evidence.recall import ranks_of_true_pairs, recall_at
+
+
+def _toy_pairs(n=32, seed=0):
+    """Pairs whose ground and aerial images share a random colour pattern."""
+    rng = np.random.default_rng(seed)
+    code = rng.integers(0, 256, (n, 4, 8, 3), dtype=np.uint8)
+    ground = np.repeat(np.repeat(code, 8, 1), 8, 2)[:, :32, :64]
+    aerial = np.repeat(np.repeat(code[:, :, :4], 16, 1), 16, 2)[:, :64, :64]
+    xy = np.c_[np.arange(n) * 100.0, np.zeros(n)]
+    return Pairs(ground, aerial, xy, xy)
+
+
+def _cfg(**kw):
+    base = dict(
+        preset="tiny",
+        epochs=25,
+        batch_size=16,
+        lr=3e-3,
+        kmeans_init=False,
+        augment=False,
+        val_poses=0,
+        threads=1,
+    )
+    return TrainConfig(**{**base, **kw})
+
+
+def test_a_tiny_model_overfits_a_tiny_dataset(tmp_path):
+    pairs = _toy_pairs()
+    meta = train(pairs, None, _cfg(), tmp_path, progress=False)
+    model = load_model(tmp_path)
+    g, a = embed(model, pairs.ground, "ground"), embed(model, pairs.aerial, "aerial")
+    ranks = ranks_of_true_pairs(g, a, np.arange(len(a)))
+    assert (ranks == 0).all()  # recall@1 = 1.0
+    assert meta["history"][-1]["loss"] < 0.2 * meta["history"][0]["loss"]
+
+
+def test_training_is_deterministic(tmp_path):
+    pairs = _toy_pairs(seed=1)
+    train(pairs, None, _cfg(epochs=2), tmp_path / "a", progress=False)
+    train(pairs, None, _cfg(epochs=2), tmp_path / "b", progress=False)
+    wa = load_file(str(tmp_path / "a" / "model.safetensors"))
+    wb = load_file(str(tmp_path / "b" / "model.safetensors"))
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+def test_an_interrupted_training_resumes_where_it_stopped(tmp_path, monkeypatch):
+    pairs = _toy_pairs(seed=2)
+    val = pairs.take(np.arange(8))
+    cfg = _cfg(epochs=4)
+    train(pairs, val, cfg, tmp_path / "whole", progress=False)
+
+    real, calls = train_mod.validation_recall, {"n": 0}
+
+    def dies_after_two(model, v):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(model, v)
+
+    monkeypatch.setattr(train_mod, "validation_recall", dies_after_two)
+    with pytest.raises(KeyboardInterrupt):
+        train(pairs, val, cfg, tmp_path / "cut", progress=False)
+    assert (tmp_path / "cut" / "checkpoint.pt").exists()
+    monkeypatch.setattr(train_mod, "validation_recall", real)
+    meta = train(pairs, val, cfg, tmp_path / "cut", progress=False)
+    assert [h["epoch"] for h in meta["history"]] == [1, 2, 3, 4]
+    wa = load_file(str(tmp_path / "whole" / "model.safetensors"))
+    wb = load_file(str(tmp_path / "cut" / "model.safetensors"))
+    assert all(torch.allclose(wa[k], wb[k]) for k in wa)
+
+
+def test_training_on_a_tiny_city_beats_chance(tmp_path):
+    # The prototype's recipe (shared/notes): a small city, 15 epochs, tiny preset.
+    cfg = dataclasses.replace(
+        TINY_CITY, drive_poses=400, test_poses=120, extra_poses=400
+    )
+    root = ensure_synthcity(cfg, [360], [(50.0, -90.0)], tmp_path)
+    ds = load_dataset(root)
+    pairs = training_pairs(ds, "pano", "alt50_pitch-90")
+    meta = train(
+        pairs,
+        None,
+        _cfg(
+            epochs=15, batch_size=32, lr=1e-3, kmeans_init=True, augment=True, threads=2
+        ),
+        tmp_path / "model",
+        panorama=True,
+        top_down=True,
+        progress=False,
+    )
+    test = load_pairs(ds, ds.split("test"), "pano", "alt50_pitch-90")
+    model = load_model(tmp_path / "model")
+    g, a = embed(model, test.ground, "ground"), embed(model, test.aerial, "aerial")
+    ranks = ranks_of_true_pairs(g, a, np.arange(len(a)))
+    assert recall_at(ranks, len(a), 10.0) > 0.2  # chance is 0.1
+    assert meta["history"][-1]["loss"] < meta["history"][0]["loss"] / 5

@@ -1,0 +1,69 @@
+import numpy as np
+import pytest
+
+from cvgraph.evidence.index import AerialIndex
+from cvgraph.evidence.recall import ranks_of_true_pairs, recall_at, recall_curve
+from cvgraph.evidence.steps import DriveEvidence
+from cvgraph_pf import AerialMap, DescriptorEvidence
+
+
+def test_recall_counts_strictly_closer_images_as_the_paper_defines():
+    # Query i's true pair is database row i. Distances on a line make ranks clear.
+    db = np.array([[0.0], [1.0], [2.0], [3.0], [4.0]])
+    q = np.array([[0.0], [1.4], [2.5], [0.0], [4.0]])
+    ranks = ranks_of_true_pairs(q, db, np.arange(5))
+    # q2 = 2.5 is as far from row 3 as from its pair, row 2: a tie is not closer.
+    # q3 = 0.0: rows 0, 1 and 2 are closer than its pair, row 3.
+    assert ranks.tolist() == [0, 0, 0, 3, 0]
+    # N = 5: top-p % lets ⌊p·N⌋ images be closer: 0 at 1 %, 2 at 40 %, 3 at 60 %.
+    assert recall_at(ranks, 5, 1.0) == pytest.approx(0.8)
+    assert recall_at(ranks, 5, 40.0) == pytest.approx(0.8)
+    assert recall_at(ranks, 5, 60.0) == pytest.approx(1.0)
+    _, curve = recall_curve(ranks, 5)
+    assert (np.diff(curve) >= 0).all() and curve[-1] == 1.0
+
+
+def test_top_1_percent_of_a_hundred_allows_one_closer_image():
+    ranks = np.array([0, 1, 2, 5])
+    assert recall_at(ranks, 100, 1.0) == pytest.approx(0.5)  # ⌊1⌋ + 1 = 2 → ranks 0, 1
+
+
+@pytest.mark.parametrize("kind", ["flat-l2", "flat-ip"])
+def test_exact_faiss_search_equals_brute_force(kind):
+    rng = np.random.default_rng(0)
+    db = rng.normal(size=(500, 32)).astype(np.float32)
+    db /= np.linalg.norm(db, axis=1, keepdims=True)
+    q = db[:40] + rng.normal(0, 0.2, (40, 32)).astype(np.float32)
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    idx, dist = AerialIndex(db, kind).search(q, 10)
+    d = np.linalg.norm(q[:, None] - db[None], axis=2)
+    np.testing.assert_array_equal(idx, np.argsort(d, axis=1)[:, :10])
+    np.testing.assert_allclose(dist, np.sort(d, axis=1)[:, :10], atol=1e-4)
+
+
+def test_hnsw_finds_most_true_neighbours():
+    rng = np.random.default_rng(1)
+    db = rng.normal(size=(3000, 32)).astype(np.float32)
+    q = rng.normal(size=(100, 32)).astype(np.float32)
+    exact, _ = AerialIndex(db).search(q, 10)
+    approx, _ = AerialIndex(db, "hnsw").search(q, 10)
+    overlap = np.mean(
+        [len(set(a) & set(b)) / 10 for a, b in zip(exact, approx, strict=True)]
+    )
+    assert overlap > 0.9
+
+
+def test_drive_evidence_is_shared_and_agrees_with_the_filters_own():
+    rng = np.random.default_rng(2)
+    desc = rng.normal(size=(300, 16)).astype(np.float32)
+    amap = AerialMap(rng.uniform(0, 500, (300, 2)), desc)
+    queries = desc[:20] + rng.normal(0, 0.3, (20, 16)).astype(np.float32)
+    queries[5] = np.nan
+    ev = DriveEvidence(amap, queries, k_max=30)
+    assert ev[3] is ev[3]  # one object per step, memoised
+    ref = DescriptorEvidence(amap, queries[3])
+    np.testing.assert_array_equal(ev[3].top_k(20)[0], ref.top_k(20)[0])
+    np.testing.assert_allclose(ev[3].top_k(20)[1], ref.top_k(20)[1], atol=1e-4)
+    np.testing.assert_array_equal(ev[3].top_k(40)[0], ref.top_k(40)[0])  # past k_max
+    assert ev[3].fixes(20, 20.0)[0].support == ref.fixes(20, 20.0)[0].support
+    assert not ev[5].valid
