@@ -28,7 +28,7 @@ def _toy_pairs(n=32, seed=0):
 def _cfg(**kw):
     base = dict(
         preset="tiny",
-        epochs=25,
+        epochs=60,
         batch_size=16,
         lr=3e-3,
         kmeans_init=False,
