@@ -143,6 +143,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
     from .descriptors.pipeline import ensure_model
 
     cfg, resolved, ds = _resolved_dataset(args)
+    logging.getLogger("cvgraph").setLevel(logging.INFO)  # one line per epoch
     out = ensure_model(resolved, ds, cfg.train, progress=not args.quiet)
     meta = json.loads((out / "model.json").read_text())
     last = meta["history"][-1]

@@ -126,6 +126,14 @@ class TrainConfig:
 
 
 @dataclass
+class EvidenceConfig:
+    """Retrieval shared by every estimator."""
+
+    index: str = "flat-l2"  # flat-l2 | flat-ip (exact) | hnsw | ivf (approximate)
+    k_max: int = 50  # top-k searched once per query for the whole drive
+
+
+@dataclass
 class Config:
     """The whole resolved configuration."""
 
@@ -134,6 +142,7 @@ class Config:
     dataset: DatasetConfig = field(default_factory=DatasetConfig)
     synthcity: SynthCityConfig = field(default_factory=SynthCityConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
+    evidence: EvidenceConfig = field(default_factory=EvidenceConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
     start: StartConfig = field(default_factory=StartConfig)
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
@@ -151,6 +160,7 @@ _CHOICES = {
     "ppf.sigma_o_is": ("variance", "std"),
     "synthcity.split": ("paper", "interleaved"),
     "train.preset": ("cpu", "paper", "tiny"),
+    "evidence.index": ("flat-l2", "flat-ip", "hnsw", "ivf"),
 }
 
 

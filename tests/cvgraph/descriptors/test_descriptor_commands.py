@@ -1,0 +1,43 @@
+import json
+
+import numpy as np
+from testdata import TINY_CITY
+
+from cvgraph.cli import main
+from cvgraph.data.synthcity.make import ensure_synthcity
+
+TINY_TRAIN = [
+    "--set",
+    "train.preset=tiny",
+    "--set",
+    "train.epochs=2",
+    "--set",
+    "train.kmeans_init=false",
+    "--set",
+    "train.val_poses=20",
+]
+
+
+def test_train_embed_recall_end_to_end(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("CVGRAPH_DATA", str(tmp_path / "root"))
+    path = ensure_synthcity(TINY_CITY, [120], [(50.0, -50.0)], tmp_path / "data")
+    common = ["--dataset", str(path), "-q", *TINY_TRAIN]
+    assert main(["train", *common]) == 0
+    assert "model:" in capsys.readouterr().out
+    plot = tmp_path / "curve.png"
+    assert main(["recall", *common, "--json", "--plot", str(plot)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    for key in ("recall_top1pct", "recall_top10pct", "n_queries", "n_aerial", "curve"):
+        assert key in out
+    assert out["split"] == "test" and out["n_queries"] == 60
+    assert set(out["splits"]) == {"complete", "test"}
+    assert 0.0 <= out["recall_top1pct"] <= out["recall_top10pct"] <= 1.0
+    assert plot.read_bytes()[:4] == b"\x89PNG"
+    # The descriptors were cached: a second run trains nothing and agrees.
+    assert main(["recall", *common, "--json", "--plot", str(plot)]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["recall_top10pct"] == out["recall_top10pct"]
+    cached = list((tmp_path / "root" / "descriptors").rglob("*.npz"))
+    assert len(cached) == 1
+    d = np.load(cached[0])
+    assert d["ground"].shape == (200, 64) and d["ground"].dtype == np.float32
