@@ -1,0 +1,5 @@
+"""The GTSAM factor-graph backend."""
+
+from .localizer import MODES, FactorGraphLocalizer, FixModel
+
+__all__ = ["MODES", "FactorGraphLocalizer", "FixModel"]

@@ -1,0 +1,1 @@
+"""The comparison harness: runs with common random numbers, metrics."""

@@ -1,0 +1,79 @@
+"""Runs with common random numbers: run r draws one odometry-noise realisation
+and one start error, and every estimator in run r sees exactly those."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from cvgraph_pf import Belief, Gaussian, Motion
+
+
+@dataclass(frozen=True, eq=False)
+class Run:
+    """One realisation: noisy odometry increments ``(T-1, 2)`` and the start prior."""
+
+    index: int
+    motions: list[Motion]
+    prior: Gaussian
+
+
+def draw_runs(
+    truth: np.ndarray, runs: int, odometry_sigma: float, start_sigma: float, seed: int
+) -> list[Run]:
+    """The paper's noise: true increments plus N(0, σ²I) per step; a start prior
+    of ``start_sigma`` whose mean is one draw off the truth."""
+    out = []
+    delta = np.diff(truth, axis=0)
+    for r in range(runs):
+        rng = np.random.default_rng([seed, r])
+        noisy = delta + rng.normal(0.0, odometry_sigma, delta.shape)
+        motions = [Motion.isotropic(d, odometry_sigma) for d in noisy]
+        start = truth[0] + rng.normal(0.0, start_sigma, 2)
+        out.append(Run(r, motions, Gaussian.isotropic(start, start_sigma)))
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    """Stacked beliefs: ``mean (T, 2)``, ``cov (T, 2, 2)``, seconds per step."""
+
+    mean: np.ndarray
+    cov: np.ndarray
+    step_s: np.ndarray
+
+    @classmethod
+    def from_beliefs(cls, beliefs: list[Belief], step_s: np.ndarray) -> Track:
+        return cls(
+            np.array([b.mean for b in beliefs]),
+            np.array([b.cov for b in beliefs]),
+            np.asarray(step_s),
+        )
+
+
+def run_estimator(estimator, run: Run, evidence, smoothed: bool = False) -> Track:
+    """Start at the run's prior, step through its odometry and the evidence
+    (``evidence[t]``, first image included), and stack the beliefs; with
+    ``smoothed`` the estimator's ``track()`` replaces them at the end."""
+    beliefs, times = [], []
+    t0 = time.perf_counter()
+    estimator.start(run.prior)
+    beliefs.append(estimator.step(None, evidence[0]))
+    times.append(time.perf_counter() - t0)
+    for t, motion in enumerate(run.motions, start=1):
+        t0 = time.perf_counter()
+        beliefs.append(estimator.step(motion, evidence[t]))
+        times.append(time.perf_counter() - t0)
+    if smoothed:
+        t0 = time.perf_counter()
+        beliefs = estimator.track()
+        times[-1] += time.perf_counter() - t0
+    return Track.from_beliefs(beliefs, np.array(times))
+
+
+def dead_reckoning(run: Run) -> np.ndarray:
+    """The start mean plus the noisy increments."""
+    deltas = np.array([m.delta for m in run.motions])
+    return np.vstack([run.prior.mean, run.prior.mean + np.cumsum(deltas, axis=0)])
