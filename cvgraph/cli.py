@@ -74,6 +74,17 @@ def _dataset_info(name: str, cfg) -> dict:
 
     resolved = resolve(name, cfg)
     ds = resolved.load()
+    if resolved.source == "kitti_imu":
+        return {
+            "name": name,
+            "path": str(ds.root),
+            "splits": {"complete": len(ds.gps_t)},
+            "imu_samples": len(ds.imu.t),
+            "gps_fixes": len(ds.gps_t),
+            "duration_s": float(ds.imu.t[-1] - ds.imu.t[0]),
+            "variants": {},
+            "n_aerial": {},
+        }
     splits = {s: len(ds.split(s)) for s in ("complete", "train", "test")}
     if ds.extra is not None:
         splits["extra"] = len(ds.extra)
@@ -105,6 +116,12 @@ def _cmd_dataset_info(args: argparse.Namespace) -> int:
         print(json.dumps(info, indent=2))
         return 0
     print(f"{info['name']}: {info['path']}")
+    if "imu_samples" in info:
+        print(
+            f"  {info['imu_samples']} IMU samples, {info['gps_fixes']} GPS fixes, "
+            f"{info['duration_s']:.0f} s"
+        )
+        return 0
     print("  poses: " + ", ".join(f"{k} {v}" for k, v in info["splits"].items()))
     print(f"  ground variants: {', '.join(info['variants']['ground'])}")
     for v, n in info["n_aerial"].items():

@@ -14,9 +14,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import CvgraphError
-from .dataset import Dataset, load_dataset
+from .dataset import load_dataset
 
 SOURCES = ("synthcity", "airsim")
+IMU_ONLY = ("kitti_imu",)  # real IMU + GPS drives without images
 SPLIT_NAMES = ("complete", "train", "test")
 EVALUATION = ("complete", "test")
 
@@ -41,7 +42,12 @@ class Resolved:
     ground_variant: str
     aerial_variant: str
 
-    def load(self) -> Dataset:
+    def load(self):
+        """The ``Dataset`` (or, for ``kitti_imu``, the ``KittiImu`` record)."""
+        if self.source == "kitti_imu":
+            from .kitti import load_kitti_imu
+
+            return load_kitti_imu()
         return load_dataset(self.path)
 
 
@@ -52,7 +58,7 @@ def parse_name(name: str) -> tuple[str, tuple[str, ...]]:
     source, _, split = name.rpartition("_")
     if source in SOURCES and split in SPLIT_NAMES:
         return source, (split,)
-    known = ", ".join(f"{s}[_complete|_train|_test]" for s in SOURCES)
+    known = ", ".join([*(f"{s}[_complete|_train|_test]" for s in SOURCES), *IMU_ONLY])
     raise CvgraphError(f"dataset '{name}': unknown name (known: {known}, or a path)")
 
 
@@ -62,6 +68,10 @@ def resolve(name: str, cfg) -> Resolved:
 
     ds = cfg.dataset
     g, a = ground_variant(ds.fov), aerial_variant(ds.altitude, ds.pitch)
+    if name in IMU_ONLY:
+        from .kitti import load_kitti_imu
+
+        return Resolved(name, ("complete",), load_kitti_imu().root, "", "")
     path = Path(name).expanduser()
     if os.sep in name or path.is_dir():
         if not (path / "manifest.json").is_file():

@@ -1,0 +1,221 @@
+"""Raw-IMU mode: Pose3 / velocity / bias states at fix times, GTSAM IMU
+preintegration between them (``ImuFactor`` and a bias random walk), and
+position fixes as ``GPSFactor``s (GPS, or cross-view fixes lifted to 3-D)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gtsam
+import numpy as np
+from gtsam.symbol_shorthand import B, V, X
+
+from cvgraph_pf import Belief
+
+from ..errors import CvgraphError
+from .noise import gaussian, robust
+
+
+@dataclass
+class ImuNoise:
+    """Continuous-time IMU noise: white noise and bias random-walk sigmas."""
+
+    acc_sigma: float = 0.01
+    gyro_sigma: float = 1.75e-4
+    integration_sigma: float = 1e-4
+    acc_bias_sigma: float = 1.67e-4
+    gyro_bias_sigma: float = 2.91e-6
+    gravity: float = 9.8
+
+
+def _params(n: ImuNoise) -> gtsam.PreintegrationParams:
+    p = gtsam.PreintegrationParams.MakeSharedU(n.gravity)
+    p.setAccelerometerCovariance(np.eye(3) * n.acc_sigma**2)
+    p.setGyroscopeCovariance(np.eye(3) * n.gyro_sigma**2)
+    p.setIntegrationCovariance(np.eye(3) * max(n.integration_sigma, 1e-6) ** 2)
+    return p
+
+
+def world_position_covariance(pose: gtsam.Pose3, marginal6: np.ndarray) -> np.ndarray:
+    """The x-y block of a Pose3 marginal in the world frame: GTSAM expresses it
+    in the body frame (rotation first, then translation), so rotate it."""
+    r = pose.rotation().matrix()
+    cov_t = marginal6[3:, 3:]
+    return (r @ cov_t @ r.T)[:2, :2]
+
+
+class ImuLocalizer:
+    """iSAM2 over IMU preintegration with position fixes, one key per fix time.
+
+    ``start(t0, position, yaw, speed)``; ``step(t, acc, gyro, fix, fix_cov)``
+    with the IMU samples since the previous key (``fix`` None adds the IMU
+    factor only); ``step`` returns the key's belief in the world frame.
+    """
+
+    def __init__(
+        self, noise: ImuNoise | None = None, kernel: str | None = None
+    ) -> None:
+        self.noise = noise or ImuNoise()
+        self.kernel = kernel
+        self._params = _params(self.noise)
+
+    def start(
+        self,
+        t0: float,
+        position: np.ndarray,
+        cov: np.ndarray,
+        velocity: np.ndarray | None = None,
+        yaw: float = 0.0,
+    ) -> Belief:
+        """The first key: ``position`` (3,) with ``cov`` (3, 3); ``velocity`` (3,)
+        when known (else 0 with a 1000 m/s σ); ``yaw`` of the body frame."""
+        self.k, self.t = 0, float(t0)
+        v0 = np.zeros(3) if velocity is None else np.asarray(velocity, float)
+        v_sigma = 1000.0 if velocity is None else 1.0
+        params = gtsam.ISAM2Params()
+        params.setFactorization("QR")  # bias sigmas of 1e-6 make Cholesky fragile
+        self._isam = gtsam.ISAM2(params)
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        pose = gtsam.Pose3(gtsam.Rot3.Yaw(yaw), np.asarray(position, float))
+        # Orientation and velocity unknown at first: weak priors, the data decide.
+        pose_sigmas = np.r_[np.ones(3) * 1.0, np.sqrt(np.diag(cov))]
+        graph.add(
+            gtsam.PriorFactorPose3(
+                X(0), pose, gtsam.noiseModel.Diagonal.Sigmas(pose_sigmas)
+            )
+        )
+        graph.add(
+            gtsam.PriorFactorVector(
+                V(0), v0, gtsam.noiseModel.Isotropic.Sigma(3, v_sigma)
+            )
+        )
+        bias_sigmas = np.r_[np.ones(3) * 0.1, np.ones(3) * 5e-5]
+        graph.add(
+            gtsam.PriorFactorConstantBias(
+                B(0),
+                gtsam.imuBias.ConstantBias(),
+                gtsam.noiseModel.Diagonal.Sigmas(bias_sigmas),
+            )
+        )
+        values.insert(X(0), pose)
+        values.insert(V(0), v0)
+        values.insert(B(0), gtsam.imuBias.ConstantBias())
+        self._isam.update(graph, values)
+        self._state = gtsam.NavState(pose, v0)
+        self._bias = gtsam.imuBias.ConstantBias()
+        return self._belief()
+
+    def step(
+        self,
+        t: float,
+        imu_t: np.ndarray,
+        acc: np.ndarray,
+        gyro: np.ndarray,
+        fix: np.ndarray | None = None,
+        fix_cov: np.ndarray | None = None,
+    ) -> Belief:
+        if not np.isfinite(acc).all() or not np.isfinite(gyro).all():
+            raise CvgraphError(f"imu: non-finite IMU samples before t = {t}")
+        if t <= self.t:
+            raise CvgraphError(f"imu: key time {t} is not after {self.t}")
+        pim = gtsam.PreintegratedImuMeasurements(self._params, self._bias)
+        # Sample i holds from its time to the next sample's (the last one to t).
+        stamps = np.r_[np.clip(imu_t, self.t, t), t]
+        for i in range(len(acc)):
+            dt = stamps[i + 1] - stamps[i]
+            if dt > 0:
+                pim.integrateMeasurement(acc[i], gyro[i], dt)
+        if pim.deltaTij() <= 0:
+            raise CvgraphError(f"imu: no IMU samples between t = {self.t} and {t}")
+        self.k += 1
+        k = self.k
+        graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+        graph.add(gtsam.ImuFactor(X(k - 1), V(k - 1), X(k), V(k), B(k - 1), pim))
+        # The data set's bias sigmas are per sample: the walk grows as √samples.
+        walk = np.r_[
+            np.ones(3) * self.noise.acc_bias_sigma,
+            np.ones(3) * self.noise.gyro_bias_sigma,
+        ] * np.sqrt(max(len(acc), 1))
+        graph.add(
+            gtsam.BetweenFactorConstantBias(
+                B(k - 1),
+                B(k),
+                gtsam.imuBias.ConstantBias(),
+                gtsam.noiseModel.Diagonal.Sigmas(walk),
+            )
+        )
+        pred = pim.predict(self._state, self._bias)
+        values.insert(X(k), pred.pose())
+        values.insert(V(k), pred.velocity())
+        values.insert(B(k), self._bias)
+        if fix is not None:
+            f = np.zeros(3)
+            f[: len(fix)] = fix
+            cov = np.eye(3) * 1e4  # a 2-D fix says nothing of height
+            cov[: len(fix), : len(fix)] = fix_cov
+            graph.add(gtsam.GPSFactor(X(k), f, robust(gaussian(cov), self.kernel)))
+        try:
+            self._isam.update(graph, values)
+            est = self._isam.calculateEstimate()
+        except RuntimeError as exc:
+            raise CvgraphError(f"imu: GTSAM could not solve key {k} ({exc})") from None
+        self._state = gtsam.NavState(est.atPose3(X(k)), est.atVector(V(k)))
+        self._bias = est.atConstantBias(B(k))
+        self.t = float(t)
+        return self._belief()
+
+    def _belief(self) -> Belief:
+        k = self.k
+        pose = self._isam.calculateEstimatePose3(X(k))
+        cov = world_position_covariance(pose, self._isam.marginalCovariance(X(k)))
+        return Belief(pose.translation()[:2], cov)
+
+
+def fuse_gps(
+    kitti,
+    gps_sigma: float = 1.0,
+    withhold: tuple[float, float] | None = None,
+    start: int = 1,
+) -> dict:
+    """Run ``ImuLocalizer`` over the KITTI drive with its GPS as position fixes,
+    optionally withholding the fixes between ``withhold`` seconds (from the
+    start). Returns keys' times, beliefs (mean, cov), the GPS, the withheld
+    mask and the seconds per key. ``start`` skips the first GPS fix, which
+    precedes a 2 s gap in the IMU record."""
+    import time
+
+    gps_t, gps = kitti.gps_t[start:], kitti.gps_xyz[start:]
+    v0 = (gps[1] - gps[0]) / (gps_t[1] - gps_t[0])
+    loc = ImuLocalizer(ImuNoise(**kitti.noise))
+    loc.start(gps_t[0], gps[0], np.eye(3) * gps_sigma**2, v0)
+    t = kitti.imu.t
+    held = np.zeros(len(gps_t), dtype=bool)
+    if withhold is not None:
+        rel = gps_t - gps_t[0]
+        held = (rel > withhold[0]) & (rel < withhold[1])
+    means, covs, secs = [], [], []
+    lo = np.searchsorted(t, gps_t[0], side="right")
+    for i in range(1, len(gps_t)):
+        hi = np.searchsorted(t, gps_t[i], side="right")
+        t0 = time.perf_counter()
+        fix = None if held[i] else gps[i]
+        b = loc.step(
+            gps_t[i],
+            t[lo:hi],
+            kitti.imu.acc[lo:hi],
+            kitti.imu.gyro[lo:hi],
+            fix,
+            np.eye(3) * gps_sigma**2,
+        )
+        secs.append(time.perf_counter() - t0)
+        means.append(b.mean)
+        covs.append(b.cov)
+        lo = hi
+    return {
+        "t": gps_t[1:],
+        "mean": np.array(means),
+        "cov": np.array(covs),
+        "gps": gps[1:, :2],
+        "withheld": held[1:],
+        "step_s": np.array(secs),
+    }
