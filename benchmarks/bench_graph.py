@@ -7,7 +7,9 @@ every step (timed on the first steps only: it grows quadratically).
 
 The drive is cvgraph_pf's toy world at the paper's size (fixes from real
 mean-shift clusters of top-20 retrievals), so the factor count per step is
-what synthcity gives: one between-factor and at most one robust prior.
+what synthcity gives: one between-factor and at most one robust prior. The
+raw-IMU mode is timed on the KITTI drive (one key per GPS fix, ~100 IMU
+samples preintegrated per key).
 """
 
 from __future__ import annotations
@@ -109,6 +111,12 @@ def main() -> None:
     out["rebuild_loop_steps"] = args.loop_steps
     out["rebuild_loop_step_ms_median"] = 1e3 * float(np.median(loop))
     out["rebuild_loop_last_step_ms"] = 1e3 * float(loop[-10:].mean())
+    from cvgraph.data.kitti import load_kitti_imu
+    from cvgraph.graph.imu import fuse_gps
+
+    kitti = fuse_gps(load_kitti_imu())
+    out["imu_kitti_keys"] = len(kitti["t"])
+    out["imu_kitti_key_ms_median"] = 1e3 * float(np.median(kitti["step_s"]))
     out = {k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}
     if args.json:
         print(json.dumps(out, indent=2))

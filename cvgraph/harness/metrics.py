@@ -13,7 +13,10 @@ def track_metrics(truth: np.ndarray, mean: np.ndarray, cov: np.ndarray) -> dict:
     dist = np.linalg.norm(err, axis=1)
     sigma = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
     inside = np.abs(err) <= 3.0 * sigma
-    nees = np.einsum("ti,tij,tj->t", err, np.linalg.pinv(cov), err)
+    # A collapsed particle cloud has a singular covariance: regularise by 1 mm²
+    # so that a confident, wrong estimate scores a huge NEES, never a NaN.
+    reg = cov + np.eye(2) * 1e-6
+    nees = np.einsum("ti,ti->t", err, np.linalg.solve(reg, err[..., None])[..., 0])
     n = len(truth)
     return {
         "n_steps": int(n),
