@@ -1,5 +1,17 @@
 """The GTSAM factor-graph backend."""
 
-from .localizer import MODES, FactorGraphLocalizer, FixModel
+from .localizer import (
+    MODES,
+    FactorGraphLocalizer,
+    FixModel,
+    PoseMotion,
+    world_covariance,
+)
 
-__all__ = ["MODES", "FactorGraphLocalizer", "FixModel"]
+__all__ = [
+    "MODES",
+    "FactorGraphLocalizer",
+    "FixModel",
+    "PoseMotion",
+    "world_covariance",
+]

@@ -23,6 +23,42 @@ logger = logging.getLogger("cvgraph")
 MODES = ("isam2", "fixed_lag", "smoother")
 
 
+@dataclass(frozen=True, eq=False)
+class PoseMotion(Motion):
+    """An odometry increment with the heading known at both ends (rad): what
+    the ``pose2`` odometry mode needs for its ``BetweenFactorPose2``."""
+
+    yaw_from: float = 0.0
+    yaw_to: float = 0.0
+    yaw_sigma: float = 0.02
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not np.isfinite([self.yaw_from, self.yaw_to, self.yaw_sigma]).all():
+            raise CvgraphError("PoseMotion: non-finite heading")
+        if self.yaw_sigma <= 0:
+            raise CvgraphError("PoseMotion: yaw_sigma must be > 0")
+
+    def relative(self) -> tuple[gtsam.Pose2, np.ndarray]:
+        """The increment in the body frame at ``yaw_from`` and its 3×3 covariance."""
+        c, s = np.cos(self.yaw_from), np.sin(self.yaw_from)
+        rot = np.array([[c, s], [-s, c]])  # world → body
+        d = rot @ self.delta
+        dyaw = (self.yaw_to - self.yaw_from + np.pi) % (2 * np.pi) - np.pi
+        cov = np.zeros((3, 3))
+        cov[:2, :2] = rot @ self.cov @ rot.T
+        cov[2, 2] = 2 * self.yaw_sigma**2
+        return gtsam.Pose2(d[0], d[1], dyaw), cov
+
+
+def world_covariance(theta: float, marginal: np.ndarray) -> np.ndarray:
+    """The x-y covariance of a Pose2 marginal in the world frame: GTSAM gives
+    it in the body frame of the pose, so rotate by the heading ``theta``."""
+    c, s = np.cos(theta), np.sin(theta)
+    rot = np.array([[c, -s], [s, c]])
+    return rot @ np.asarray(marginal)[:2, :2] @ rot.T
+
+
 @dataclass
 class FixModel:
     """How a mean-shift fix becomes a position prior.
@@ -74,7 +110,11 @@ class FactorGraphLocalizer:
         lag_s: float = 20.0,
         dt: float = 0.2,
         gnc: bool = False,
+        odometry: str = "point2",
     ) -> None:
+        if odometry not in ("point2", "pose2"):
+            raise CvgraphError(f"graph.odometry: '{odometry}' is not point2 or pose2")
+        self.odometry = odometry
         if mode not in MODES:
             raise CvgraphError(f"graph.mode: '{mode}' is not one of {', '.join(MODES)}")
         self.mode, self.fixes = mode, fixes or FixModel()
@@ -98,8 +138,16 @@ class FactorGraphLocalizer:
         self._new = gtsam.NonlinearFactorGraph()
         self._new_values = gtsam.Values()
         self._stamps = gtsam.FixedLagSmootherKeyTimestampMap()
-        self._add(gtsam.PriorFactorPoint2(X(0), prior.mean, gaussian(prior.cov)))
-        self._new_values.insert(X(0), prior.mean)
+        self._yaw = [0.0]
+        if self.odometry == "pose2":  # heading unknown until the first PoseMotion
+            cov3 = np.zeros((3, 3))
+            cov3[:2, :2], cov3[2, 2] = prior.cov, np.pi**2
+            pose = gtsam.Pose2(prior.mean[0], prior.mean[1], 0.0)
+            self._add(gtsam.PriorFactorPose2(X(0), pose, gaussian(cov3)))
+            self._new_values.insert(X(0), pose)
+        else:
+            self._add(gtsam.PriorFactorPoint2(X(0), prior.mean, gaussian(prior.cov)))
+            self._new_values.insert(X(0), prior.mean)
         self._stamps.insert((X(0), 0.0))
         self.n_fixes = 0
         if self.mode == "isam2":
@@ -122,13 +170,32 @@ class FactorGraphLocalizer:
                 )
             self.t += 1
             key, prev = X(self.t), X(self.t - 1)
-            self._add(
-                gtsam.BetweenFactorPoint2(prev, key, motion.delta, gaussian(motion.cov))
-            )
             guess = self._latest() + motion.delta
+            if self.odometry == "pose2":
+                if not isinstance(motion, PoseMotion):
+                    raise CvgraphError("step: the pose2 odometry needs a PoseMotion")
+                rel, cov3 = motion.relative()
+                self._add(gtsam.BetweenFactorPose2(prev, key, rel, gaussian(cov3)))
+                if self.t == 1:  # the heading at the start becomes known
+                    sig = np.array([1e3, 1e3, motion.yaw_sigma])
+                    start_pose = gtsam.Pose2(*self._guess[0], motion.yaw_from)
+                    self._add(
+                        gtsam.PriorFactorPose2(
+                            prev, start_pose, gtsam.noiseModel.Diagonal.Sigmas(sig)
+                        )
+                    )
+                self._yaw.append(motion.yaw_to)
+                self._new_values.insert(key, gtsam.Pose2(*guess, motion.yaw_to))
+            else:
+                self._add(
+                    gtsam.BetweenFactorPoint2(
+                        prev, key, motion.delta, gaussian(motion.cov)
+                    )
+                )
+                self._yaw.append(0.0)
+                self._new_values.insert(key, guess)
             self._guess.append(guess)
             self._pred_cov.append(self._pred_cov[-1] + motion.cov)
-            self._new_values.insert(key, guess)
             self._stamps.insert((key, self.t * self.dt))
         used = self._add_fixes(evidence)
         return self._solve(used)
@@ -154,9 +221,23 @@ class FactorGraphLocalizer:
             cov = fm.covariance(fix)
             self._fix_list.append((self.t, fix.mean, cov))
             noise = robust(gaussian(cov), self.kernel, self.kernel_width)
-            self._add(gtsam.PriorFactorPoint2(X(self.t), fix.mean, noise), keep=False)
+            self._add(self._position_prior(X(self.t), fix.mean, noise), keep=False)
         self.n_fixes += len(found)
         return found[0] if found else None
+
+    def _position_prior(self, key: int, xy: np.ndarray, noise):
+        if self.odometry == "pose2":
+            return gtsam.PoseTranslationPrior2D(key, xy, noise)
+        return gtsam.PriorFactorPoint2(key, xy, noise)
+
+    def _mean_cov(self, read, marginal) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and world-frame covariance of a node, Point2 or Pose2."""
+        if self.odometry == "pose2":
+            pose = read()
+            return np.array([pose.x(), pose.y()]), world_covariance(
+                pose.theta(), marginal
+            )
+        return np.asarray(read()), np.asarray(marginal)
 
     def _latest(self) -> np.ndarray:
         return self._belief_mean if hasattr(self, "_belief_mean") else self._guess[-1]
@@ -164,14 +245,19 @@ class FactorGraphLocalizer:
     def _solve(self, fix: Fix | None) -> Belief:
         key = X(self.t)
         try:
-            if self.mode == "isam2":
-                self._solver.update(self._new, self._new_values)
-                mean = self._solver.calculateEstimatePoint2(key)
-                cov = self._solver.marginalCovariance(key)
-            elif self.mode == "fixed_lag":
-                self._solver.update(self._new, self._new_values, self._stamps)
-                mean = self._solver.calculateEstimatePoint2(key)
-                cov = self._solver.marginalCovariance(key)
+            if self.mode in ("isam2", "fixed_lag"):
+                if self.mode == "isam2":
+                    self._solver.update(self._new, self._new_values)
+                else:
+                    self._solver.update(self._new, self._new_values, self._stamps)
+                get = (
+                    self._solver.calculateEstimatePose2
+                    if self.odometry == "pose2"
+                    else self._solver.calculateEstimatePoint2
+                )
+                mean, cov = self._mean_cov(
+                    lambda: get(key), self._solver.marginalCovariance(key)
+                )
             else:  # the batch smoother solves at the end; meanwhile, dead reckoning
                 mean, cov = self._guess[-1], self._pred_cov[-1]
         except RuntimeError as exc:
@@ -191,7 +277,10 @@ class FactorGraphLocalizer:
             raise CvgraphError("FactorGraphLocalizer: call start() first")
         initial = gtsam.Values()
         for t, g in enumerate(self._guess):
-            initial.insert(X(t), g)
+            if self.odometry == "pose2":
+                initial.insert(X(t), gtsam.Pose2(g[0], g[1], self._yaw[t]))
+            else:
+                initial.insert(X(t), g)
         graph = gtsam.NonlinearFactorGraph(self._graph)
         n_known = graph.size()
         for t, mean, cov in self._fix_list:
@@ -200,15 +289,20 @@ class FactorGraphLocalizer:
                 if self.gnc
                 else robust(gaussian(cov), self.kernel, self.kernel_width)
             )
-            graph.add(gtsam.PriorFactorPoint2(X(t), mean, noise))
+            graph.add(self._position_prior(X(t), mean, noise))
         if self.mode == "isam2":
             values = self._solver.calculateEstimate()
         else:
             values, graph = self._optimise(graph, initial, n_known)
         try:
             marginals = gtsam.Marginals(graph, values)
+            get = values.atPose2 if self.odometry == "pose2" else values.atPoint2
             return [
-                Belief(values.atPoint2(X(t)), marginals.marginalCovariance(X(t)))
+                Belief(
+                    *self._mean_cov(
+                        lambda t=t: get(X(t)), marginals.marginalCovariance(X(t))
+                    )
+                )
                 for t in range(len(self._guess))
             ]
         except RuntimeError as exc:

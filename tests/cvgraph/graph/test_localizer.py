@@ -3,7 +3,13 @@ import pytest
 
 import cvgraph_pf as pf
 from cvgraph.errors import CvgraphError
-from cvgraph.graph import MODES, FactorGraphLocalizer, FixModel
+from cvgraph.graph import (
+    MODES,
+    FactorGraphLocalizer,
+    FixModel,
+    PoseMotion,
+    world_covariance,
+)
 from cvgraph_pf.fixes import Fix
 
 
@@ -140,3 +146,61 @@ def test_bad_use_is_a_clear_error():
 
 def test_the_localiser_meets_the_estimator_contract():
     assert isinstance(FactorGraphLocalizer(), pf.Estimator)
+
+
+def _pose_motions(truth, sigma=1e-3, yaw_sigma=1e-3, cov=None):
+    d = np.diff(truth, axis=0)
+    yaw = np.arctan2(d[:, 1], d[:, 0])
+    yaw = np.r_[yaw[0], yaw]
+    return [
+        PoseMotion(
+            d[i],
+            np.eye(2) * sigma**2 if cov is None else cov,
+            yaw_from=yaw[i],
+            yaw_to=yaw[i + 1],
+            yaw_sigma=yaw_sigma,
+        )
+        for i in range(len(d))
+    ]
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_pose2_odometry_on_a_noise_free_chain_returns_the_truth(mode):
+    truth = _chain(25)
+    loc = FactorGraphLocalizer(mode, kernel=None, odometry="pose2")
+    loc.start(pf.Gaussian.isotropic(truth[0], 1e-3))
+    beliefs = [loc.step(None, FixedFix(truth[0]))]
+    for t, m in enumerate(_pose_motions(truth), start=1):
+        beliefs.append(loc.step(m, FixedFix(truth[t])))
+    if mode == "smoother":
+        beliefs = loc.track()
+    np.testing.assert_allclose([b.mean for b in beliefs], truth, atol=1e-5)
+
+
+def test_pose2_marginals_come_back_in_the_world_frame():
+    # Driving north with odometry noise σx = 2, σy = 0.5 m in the world frame:
+    # the band must stay wide in x, narrow in y (a body-frame marginal would swap).
+    truth = np.c_[np.zeros(11), 2.0 * np.arange(11)]
+    loc = FactorGraphLocalizer("isam2", odometry="pose2")
+    loc.start(pf.Gaussian.isotropic(truth[0], 0.1))
+    b = None
+    for m in _pose_motions(truth, cov=np.diag([4.0, 0.25])):
+        b = loc.step(m, None)
+    np.testing.assert_allclose(np.diag(b.cov), [0.01 + 40.0, 0.01 + 2.5], rtol=0.02)
+
+
+def test_world_covariance_turns_with_the_heading():
+    body = np.diag([4.0, 1.0, 0.1])
+    np.testing.assert_allclose(
+        world_covariance(np.pi / 2, body), np.diag([1.0, 4.0]), atol=1e-12
+    )
+    np.testing.assert_allclose(world_covariance(0.0, body), np.diag([4.0, 1.0]))
+
+
+def test_pose2_needs_headings():
+    loc = FactorGraphLocalizer(odometry="pose2")
+    loc.start(pf.Gaussian.isotropic([0.0, 0.0], 1.0))
+    with pytest.raises(CvgraphError, match="needs a PoseMotion"):
+        loc.step(pf.Motion.isotropic([1.0, 0.0], 1.0), None)
+    with pytest.raises(CvgraphError, match=r"graph\.odometry"):
+        FactorGraphLocalizer(odometry="se3")
