@@ -269,6 +269,120 @@ def _cmd_descriptors_import(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    import json
+    import time
+    from datetime import datetime
+    from pathlib import Path
+
+    from .config import load_config
+    from .harness.compare import run_comparison
+
+    cfg = load_config(args.config, args.overrides)
+    methods = args.methods.split(",") if args.methods else cfg.compare.methods
+    runs = args.runs if args.runs is not None else cfg.runs
+    start = args.start or cfg.start.mode
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = Path(args.out or f"results/compare-{Path(args.dataset).name}-{stamp}")
+    t0 = time.perf_counter()
+    result = run_comparison(
+        cfg,
+        args.dataset,
+        methods,
+        runs,
+        start,
+        out,
+        args.descriptors,
+        progress=not (args.quiet or args.json),
+    )
+    wall = time.perf_counter() - t0
+    if args.json:
+        keep = (
+            "method",
+            "split",
+            "runs",
+            "n_steps",
+            "mean_error",
+            "std_error",
+            "rmse",
+            "median_error",
+            "max_error",
+            "mean_abs_x",
+            "mean_abs_y",
+            "mean_abs_lateral",
+            "mean_abs_longitudinal",
+            "within_3sigma_x",
+            "within_3sigma_y",
+            "nees",
+            "nees_bounds",
+            "within_5m",
+            "within_10m",
+            "within_25m",
+            "step_ms",
+        )
+        metrics = [{k: r[k] for k in keep if k in r} for r in result["metrics"]]
+        print(
+            json.dumps(
+                {
+                    "metrics": metrics,
+                    "out": result["out"],
+                    "wall_s": wall,
+                    "start": start,
+                    "dataset": result["dataset"],
+                },
+                indent=2,
+            )
+        )
+        return 0
+    _print_table(result, wall)
+    return 0
+
+
+def _print_table(result: dict, wall: float) -> None:
+    splits = result["splits"]
+    by = {(r["method"], r["split"]): r for r in result["metrics"]}
+    runs = result["metrics"][0]["runs"]
+    print(f"Localisation error, m (mean ± std over steps, averaged over {runs} runs)")
+    head = "| method | " + " | ".join(
+        f"{s} ({by[(result['methods'][0], s)]['n_steps']} steps)" for s in splits
+    )
+    print(head + " |")
+    print("|---|" + "---:|" * len(splits))
+    for m in result["methods"]:
+        cells = [
+            f"{by[(m, s)]['mean_error']:.2f} ± {by[(m, s)]['std_error']:.2f}"
+            for s in splits
+        ]
+        print(f"| {m} | " + " | ".join(cells) + " |")
+    print()
+    print("Consistency and speed")
+    print(
+        "| method | split | inside ±3σ x / y | NEES (95 % bounds) "
+        "| within 5 / 10 / 25 m | ms/step |"
+    )
+    print("|---|---|---:|---:|---:|---:|")
+    for m in result["methods"]:
+        for s in splits:
+            r = by[(m, s)]
+            lo, hi = r["nees_bounds"]
+            band = f"{r['within_3sigma_x']:.3f} / {r['within_3sigma_y']:.3f}"
+            near = (
+                f"{r['within_5m']:.2f} / {r['within_10m']:.2f} / {r['within_25m']:.2f}"
+            )
+            nees = f"{r['nees']:.3g} ({lo:.2f}–{hi:.2f})"
+            print(f"| {m} | {s} | {band} | {nees} | {near} | {r['step_ms']:.2f} |")
+    print()
+    print(f"results: {result['out']}  ({wall:.0f} s)")
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .plots.compare import draw_all
+
+    for path in draw_all(args.results):
+        print(path)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
     parser = argparse.ArgumentParser(
@@ -333,6 +447,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--plot", help="curve PNG (default recall-NAME.png)")
     p.set_defaults(func=_cmd_recall)
+    p = dataset_command(
+        "compare", "every estimator on the same descriptors and noise", "synthcity"
+    )
+    p.add_argument("--methods", help="comma-separated (default: compare.methods)")
+    p.add_argument(
+        "--runs", type=int, help="runs with common random numbers (default 5)"
+    )
+    p.add_argument("--start", choices=("known", "unknown"), help="start prior")
+    p.add_argument("--out", help="results folder (default results/compare-NAME-TIME)")
+    p.add_argument("--descriptors", help="use this descriptor file")
+    p.add_argument("--json", action="store_true", help="metrics as JSON on stdout")
+    p.set_defaults(func=_cmd_compare)
+    p = sub.add_parser("plot", help="redraw a results folder's figures from its files")
+    p.add_argument("results")
+    p.set_defaults(func=_cmd_plot)
     desc = sub.add_parser("descriptors", help="descriptors made by another network")
     dsc = desc.add_subparsers(
         dest="descriptors_command", metavar="ACTION", required=True

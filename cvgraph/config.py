@@ -134,6 +134,40 @@ class EvidenceConfig:
 
 
 @dataclass
+class GraphConfig:
+    """The factor-graph backend (cvgraph.graph)."""
+
+    kernel: str = "gm"  # gm | cauchy | dcs | huber | none
+    kernel_width: float | None = None  # whitened units; None: the kernel's default
+    min_support: int = 3
+    floor_sigma: float = 3.0  # m
+    spread_weight: float = 4.0
+    correlation_steps: float = 15.0
+    pairing_sigma: float = 3.65  # m
+    clusters: int = 1
+    lag_s: float = 20.0  # fixed-lag window
+    gnc: bool = False  # the smoother with GNC (truncated least squares)
+
+
+@dataclass
+class CompareConfig:
+    """``cvgraph compare``."""
+
+    methods: list[str] = field(
+        default_factory=lambda: [
+            "dr",
+            "ppf",
+            "capf",
+            "fg-isam2",
+            "fg-fixed-lag",
+            "fg-smoother",
+        ]
+    )
+    # Extra estimators: name -> "module:callable" taking (cfg, aerial_map, rng).
+    custom: dict[str, str] = field(default_factory=dict)
+
+
+@dataclass
 class Config:
     """The whole resolved configuration."""
 
@@ -143,6 +177,8 @@ class Config:
     synthcity: SynthCityConfig = field(default_factory=SynthCityConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     evidence: EvidenceConfig = field(default_factory=EvidenceConfig)
+    graph: GraphConfig = field(default_factory=GraphConfig)
+    compare: CompareConfig = field(default_factory=CompareConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
     start: StartConfig = field(default_factory=StartConfig)
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
@@ -161,6 +197,7 @@ _CHOICES = {
     "synthcity.split": ("paper", "interleaved"),
     "train.preset": ("cpu", "paper", "tiny"),
     "evidence.index": ("flat-l2", "flat-ip", "hnsw", "ivf"),
+    "graph.kernel": ("gm", "cauchy", "dcs", "huber", "none"),
 }
 
 
@@ -172,6 +209,10 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
             return None
         inner = [a for a in args if a is not type(None)]
         return _coerce(value, inner[0], where)
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise CvgraphError(f"{where}: expected a mapping, got {value!r}")
+        return {str(k): _coerce(v, args[1], f"{where}.{k}") for k, v in value.items()}
     if origin is list:
         if not isinstance(value, list):
             raise CvgraphError(f"{where}: expected a list, got {value!r}")

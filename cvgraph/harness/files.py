@@ -1,0 +1,110 @@
+"""The files a comparison leaves behind, readable without cvgraph: results.json,
+metrics.csv, errors.csv, TUM trajectories (valid ``evo_ape`` input)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+
+METRIC_COLUMNS = [
+    "method",
+    "split",
+    "runs",
+    "n_steps",
+    "mean_error",
+    "std_error",
+    "rmse",
+    "median_error",
+    "max_error",
+    "mean_abs_x",
+    "mean_abs_y",
+    "mean_abs_lateral",
+    "mean_abs_longitudinal",
+    "within_3sigma_x",
+    "within_3sigma_y",
+    "nees",
+    "nees_low",
+    "nees_high",
+    "within_5m",
+    "within_10m",
+    "within_25m",
+    "step_ms",
+]
+ERROR_COLUMNS = [
+    "split",
+    "method",
+    "run",
+    "step",
+    "t",
+    "ex",
+    "ey",
+    "sx",
+    "sy",
+    "lateral",
+    "longitudinal",
+]
+
+
+def write_tum(path: Path, t: np.ndarray, xy: np.ndarray, yaw: np.ndarray | None = None):
+    """``timestamp tx ty tz qx qy qz qw`` per line (z = 0; heading as a yaw
+    quaternion when known, else identity)."""
+    yaw = np.zeros(len(t)) if yaw is None else yaw
+    qz, qw = np.sin(yaw / 2), np.cos(yaw / 2)
+    rows = np.c_[t, xy, np.zeros(len(t)), np.zeros(len(t)), np.zeros(len(t)), qz, qw]
+    np.savetxt(path, rows, fmt="%.6f")
+
+
+def read_tum(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    data = np.loadtxt(path, ndmin=2)
+    return data[:, 0], data[:, 1:3]
+
+
+def write_metrics_csv(path: Path, records: list[dict]) -> None:
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, METRIC_COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        for r in records:
+            row = dict(r)
+            row["nees_low"], row["nees_high"] = r["nees_bounds"]
+            w.writerow(
+                {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()}
+            )
+
+
+def write_errors_csv(path: Path, blocks: list[dict]) -> None:
+    """``blocks``: dicts of equal-length arrays per (split, method, run)."""
+    with path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(ERROR_COLUMNS)
+        for b in blocks:
+            n = len(b["t"])
+            for i in range(n):
+                w.writerow(
+                    [
+                        b["split"],
+                        b["method"],
+                        b["run"],
+                        i,
+                        f"{b['t'][i]:.3f}",
+                        *(f"{b[k][i]:.4f}" for k in ERROR_COLUMNS[5:]),
+                    ]
+                )
+
+
+def read_errors_csv(path: Path) -> dict:
+    """errors.csv as {(split, method, run): {column: array}}."""
+    out: dict = {}
+    with path.open(newline="") as fh:
+        for row in csv.DictReader(fh):
+            key = (row["split"], row["method"], int(row["run"]))
+            block = out.setdefault(key, {c: [] for c in ERROR_COLUMNS[4:]})
+            for c in ERROR_COLUMNS[4:]:
+                block[c].append(float(row[c]))
+    return {k: {c: np.array(v) for c, v in b.items()} for k, b in out.items()}
+
+
+def write_json(path: Path, data: dict) -> None:
+    path.write_text(json.dumps(data, indent=2, default=float))

@@ -1,0 +1,110 @@
+"""Estimators by name, built from the config; user estimators can be added from
+Python (``register``) or from config (``compare.custom: {name: module:callable}``)."""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+
+import numpy as np
+
+import cvgraph_pf as pf
+
+from ..errors import CvgraphError
+from ..graph import FactorGraphLocalizer, FixModel
+
+Factory = Callable[..., object]  # (cfg, aerial_map, rng) -> Estimator
+_REGISTRY: dict[str, Factory] = {}
+
+
+def register(name: str, factory: Factory) -> None:
+    """Make ``name`` a method; ``factory(cfg, aerial_map, rng)`` -> an estimator."""
+    _REGISTRY[name] = factory
+
+
+class DeadReckoning:
+    """The odometry alone: the start mean plus the increments, covariance grown
+    by each increment's."""
+
+    def start(self, prior: pf.Gaussian) -> pf.Belief:
+        self.mean, self.cov = np.array(prior.mean), np.array(prior.cov)
+        return pf.Belief(self.mean, self.cov)
+
+    def step(self, motion: pf.Motion | None, evidence: object) -> pf.Belief:
+        if motion is not None:
+            self.mean = self.mean + motion.delta
+            self.cov = self.cov + motion.cov
+        return pf.Belief(self.mean, self.cov)
+
+
+def _filter(likelihood: Callable) -> Factory:
+    def make(cfg, amap, rng):
+        f = cfg.filter
+        return pf.ParticleFilter(
+            amap, likelihood(cfg), f.n_particles, f.resampler, f.resample_below_ess, rng
+        )
+
+    return make
+
+
+def _ppf(cfg):
+    p = cfg.ppf
+    return pf.PPF(p.k, p.sigma_o_cov(), p.bandwidth, p.min_support, p.gate)
+
+
+def _graph(mode: str) -> Factory:
+    def make(cfg, amap, rng):
+        g = cfg.graph
+        fixes = FixModel(
+            k=cfg.ppf.k,
+            bandwidth=cfg.ppf.bandwidth,
+            pairing_sigma=g.pairing_sigma,
+            floor_sigma=g.floor_sigma,
+            min_support=g.min_support,
+            clusters=g.clusters,
+            spread_weight=g.spread_weight,
+            correlation_steps=g.correlation_steps,
+        )
+        kernel = None if g.kernel == "none" else g.kernel
+        return FactorGraphLocalizer(
+            mode,
+            fixes,
+            kernel,
+            g.kernel_width,
+            g.lag_s,
+            1.0 / cfg.synthcity.image_rate,
+            g.gnc,
+        )
+
+    return make
+
+
+register("dr", lambda cfg, amap, rng: DeadReckoning())
+register("capf", _filter(lambda cfg: pf.CAPF(cfg.capf.max_reach)))
+register("ppf", _filter(_ppf))
+register("fg-isam2", _graph("isam2"))
+register("fg-fixed-lag", _graph("fixed_lag"))
+register("fg-smoother", _graph("smoother"))
+SMOOTHED = {"fg-smoother"}
+
+
+def build(name: str, cfg, amap, rng):
+    """The estimator ``name`` for this config and aerial map."""
+    if name not in _REGISTRY and name in cfg.compare.custom:
+        target = cfg.compare.custom[name]
+        module, _, attr = target.partition(":")
+        try:
+            register(name, getattr(importlib.import_module(module), attr))
+        except (ImportError, AttributeError, ValueError) as exc:
+            raise CvgraphError(
+                f"compare.custom.{name}: cannot load '{target}' ({exc})"
+            ) from None
+    if name not in _REGISTRY:
+        known = ", ".join([*_REGISTRY, *cfg.compare.custom])
+        raise CvgraphError(f"compare.methods: unknown method '{name}' (known: {known})")
+    return _REGISTRY[name](cfg, amap, rng)
+
+
+def smoothed(name: str) -> bool:
+    """Whether the method's answer is its ``track()`` at the end."""
+    return name in SMOOTHED

@@ -1,0 +1,1 @@
+"""matplotlib figures, drawn from the files a run leaves behind."""
