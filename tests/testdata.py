@@ -81,3 +81,10 @@ def run_filter(filt, truth, motions, queries, prior):
         std.append(b.std)
         dr.append(dr[-1] + motions[t - 1].delta)
     return np.array(est), np.array(std), np.array(dr)
+
+
+def custom_estimator(cfg, aerial_map, rng):
+    """A user's estimator for ``compare.custom``: dead reckoning under another name."""
+    from cvgraph.harness.methods import DeadReckoning
+
+    return DeadReckoning()

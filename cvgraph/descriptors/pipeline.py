@@ -23,12 +23,19 @@ logger = logging.getLogger("cvgraph")
 
 
 def dataset_key(resolved: Resolved) -> str:
-    """Identity of the data a model sees: the dataset's files and the variants."""
+    """Identity of the data a model sees: the poses, the selected aerial variant's
+    rows and the variant names (adding another variant changes nothing)."""
     digest = hashlib.sha256()
-    for name in ("manifest.json", "poses.csv", "extra_poses.csv", "aerial.csv"):
+    for name in ("poses.csv", "extra_poses.csv"):
         path = resolved.path / name
         if path.is_file():
-            digest.update(path.read_bytes() if name != "manifest.json" else b"")
+            digest.update(path.read_bytes())
+    aerial = resolved.path / "aerial.csv"
+    if aerial.is_file():
+        suffix = f",{resolved.aerial_variant}"
+        for line in aerial.read_text().splitlines():
+            if line.endswith(suffix):
+                digest.update(line.encode())
     digest.update(f"{resolved.ground_variant}|{resolved.aerial_variant}".encode())
     return digest.hexdigest()[:12]
 

@@ -1,0 +1,170 @@
+import json
+
+import numpy as np
+import pytest
+from testdata import TINY_CITY
+
+from cvgraph.cli import main
+from cvgraph.config import load_config
+from cvgraph.data.synthcity.make import ensure_synthcity
+from cvgraph.errors import CvgraphError
+from cvgraph.harness import compare as compare_mod
+from cvgraph.harness import methods
+from cvgraph.harness.files import read_errors_csv, read_tum
+
+TINY = [
+    "--set",
+    "train.preset=tiny",
+    "--set",
+    "train.epochs=3",
+    "--set",
+    "train.kmeans_init=false",
+    "--set",
+    "train.val_poses=20",
+    "--set",
+    "filter.n_particles=100",
+]
+
+
+@pytest.fixture(scope="module")
+def city(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cmp")
+    path = ensure_synthcity(TINY_CITY, [120], [(50.0, -50.0)], root / "data")
+    return root, path
+
+
+def _compare(city, monkeypatch, capsys, *extra):
+    root, path = city
+    monkeypatch.setenv("CVGRAPH_DATA", str(root / "cache"))
+    out = root / f"out-{len(list(root.glob('out-*')))}"
+    code = main(
+        [
+            "compare",
+            "--dataset",
+            str(path),
+            "--runs",
+            "2",
+            "--out",
+            str(out),
+            "--json",
+            *TINY,
+            *extra,
+        ]
+    )
+    assert code == 0
+    return json.loads(capsys.readouterr().out), out
+
+
+def test_compare_end_to_end_on_a_tiny_city(city, monkeypatch, capsys):
+    result, out = _compare(city, monkeypatch, capsys)
+    assert result["out"] == str(out)
+    methods_seen = {(m["method"], m["split"]) for m in result["metrics"]}
+    assert len(methods_seen) == 12  # 6 methods × complete and test
+    for m in result["metrics"]:
+        for key in (
+            "method",
+            "split",
+            "n_steps",
+            "mean_error",
+            "std_error",
+            "rmse",
+            "within_3sigma_x",
+            "within_3sigma_y",
+            "nees",
+            "step_ms",
+        ):
+            assert key in m
+    by = {(m["method"], m["split"]): m for m in result["metrics"]}
+    assert (
+        by[("capf", "test")]["n_steps"] == 60
+        and by[("capf", "complete")]["n_steps"] == 200
+    )
+    # Files a researcher can read without cvgraph.
+    info = json.loads((out / "results.json").read_text())
+    assert info["git_sha"] is None or len(info["git_sha"]) == 40
+    assert (
+        info["config"]["filter"]["n_particles"] == 100 and "numpy" in info["versions"]
+    )
+    assert (out / "metrics.csv").read_text().startswith("method,split,runs,n_steps")
+    for name in ("trajectories_test", "error_bands_test", "error_cdf_complete"):
+        assert (out / "figures" / f"{name}.png").stat().st_size > 1000
+        assert (out / "figures" / f"{name}.pdf").stat().st_size > 1000
+    # TUM files: the translation error against the ground-truth TUM (what evo_ape
+    # reports without alignment) equals ours.
+    t_gt, gt = read_tum(out / "trajectories" / "test_ground_truth.tum")
+    errs = []
+    for run in (0, 1):
+        t, xy = read_tum(out / "trajectories" / f"test_capf_run{run}.tum")
+        np.testing.assert_array_equal(t, t_gt)
+        errs.append(np.linalg.norm(xy - gt, axis=1).mean())
+    assert np.mean(errs) == pytest.approx(by[("capf", "test")]["mean_error"], abs=1e-4)
+    blocks = read_errors_csv(out / "errors.csv")
+    assert len(blocks[("test", "fg-isam2", 1)]["ex"]) == 60
+    # Dead reckoning is the noisy odometry: every method sees the same noise.
+    dr = read_tum(out / "trajectories" / "test_dr_run0.tum")[1]
+    assert np.linalg.norm(dr[-1] - gt[-1]) > 0.1
+
+
+def test_plot_redraws_from_the_files_alone(city, monkeypatch, capsys):
+    _, out = _compare(city, monkeypatch, capsys, "--methods", "dr,capf")
+    for f in (out / "figures").iterdir():
+        f.unlink()
+    assert main(["plot", str(out)]) == 0
+    assert (out / "figures" / "error_bands_complete.png").exists()
+
+
+def test_unknown_start_gives_every_method_the_same_prior(city, monkeypatch, capsys):
+    result, out = _compare(
+        city, monkeypatch, capsys, "--methods", "dr,fg-isam2", "--start", "unknown"
+    )
+    assert result["start"] == "unknown"
+    a = read_tum(out / "trajectories" / "test_dr_run0.tum")[1][0]
+    b = read_tum(out / "trajectories" / "test_dr_run1.tum")[1][0]
+    np.testing.assert_array_equal(a, b)  # the prior comes from the first query
+
+
+def test_an_interrupted_run_leaves_no_folder(city, monkeypatch):
+    root, path = city
+    monkeypatch.setenv("CVGRAPH_DATA", str(root / "cache"))
+    real = compare_mod.run_estimator
+    calls = {"n": 0}
+
+    def dies(*a, **k):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(*a, **k)
+
+    monkeypatch.setattr(compare_mod, "run_estimator", dies)
+    cfg = load_config(None, TINY[1::2])
+    out = root / "interrupted"
+    with pytest.raises(KeyboardInterrupt):
+        compare_mod.run_comparison(
+            cfg, str(path), ["dr", "capf"], 2, "known", out, progress=False
+        )
+    assert not out.exists()
+    assert not list(root.glob(".interrupted.tmp*"))
+
+
+def test_bad_requests_fail_cleanly(monkeypatch, tmp_path, capsys):
+    monkeypatch.setenv("CVGRAPH_DATA", str(tmp_path))
+    assert (
+        main(["compare", "--dataset", "airsim_test", "--out", str(tmp_path / "r")]) == 2
+    )
+    assert "no AirSim recordings" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+    with pytest.raises(CvgraphError, match="unknown method 'ekf'"):
+        methods.build("ekf", load_config(), None, None)
+
+
+def test_a_custom_estimator_from_config(city, monkeypatch, capsys):
+    result, _ = _compare(
+        city,
+        monkeypatch,
+        capsys,
+        "--methods",
+        "mine",
+        "--set",
+        "compare.custom={mine: 'testdata:custom_estimator'}",
+    )
+    assert [m["method"] for m in result["metrics"]] == ["mine", "mine"]
