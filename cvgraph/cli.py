@@ -383,6 +383,29 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    import json
+    from pathlib import Path
+
+    from .data.registry import data_root
+    from .sweep.run import run_sweep
+    from .sweep.spec import load_sweep
+
+    sweep = load_sweep(args.sweep)
+    store = Path(args.store) if args.store else data_root() / "sweeps"
+    out = run_sweep(sweep, store, args.scheduler, args.workers, progress=not args.quiet)
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        jobs, wall, failed = out["jobs"], out["wall_s"], len(out["failures"])
+        print(
+            f"{out['rows']} rows from {jobs} (cell, run) jobs in {wall:.0f} s; "
+            f"{failed} failed"
+        )
+        print(f"table: {out['table']} (and results.parquet)")
+    return 1 if out["failures"] else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
     parser = argparse.ArgumentParser(
@@ -459,6 +482,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--descriptors", help="use this descriptor file")
     p.add_argument("--json", action="store_true", help="metrics as JSON on stdout")
     p.set_defaults(func=_cmd_compare)
+    p = sub.add_parser("sweep", help="a design-choice study on Dask (resumable)")
+    p.add_argument("sweep", help="a sweep YAML, e.g. configs/sweeps/smoke.yaml")
+    p.add_argument("--scheduler", help="ADDRESS of a Dask scheduler, or 'serial'")
+    p.add_argument("--workers", type=int, help="local worker processes (default ≤ 2)")
+    p.add_argument("--store", help="artefact store shared by all workers")
+    p.add_argument("-q", "--quiet", action="store_true")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_cmd_sweep)
     p = sub.add_parser("plot", help="redraw a results folder's figures from its files")
     p.add_argument("results")
     p.set_defaults(func=_cmd_plot)

@@ -1,0 +1,1 @@
+"""Design-choice sweeps on Dask: content-addressed, resumable."""

@@ -1,0 +1,173 @@
+"""Running a sweep: on a Dask ``LocalCluster`` (default), on an existing
+cluster (``scheduler``), or serially in this process — one code path of tasks.
+The tidy table is assembled from the finished (cell, run) artefacts."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import logging
+import os
+import time
+from pathlib import Path
+
+from tqdm import tqdm
+
+from ..errors import CvgraphError
+from .spec import Sweep
+from .tasks import descriptor_sets, prepare, run_cell
+
+logger = logging.getLogger("cvgraph")
+
+
+def _group(sets: list[str]) -> str:
+    return hashlib.sha256(json.dumps(descriptor_sets(sets)).encode()).hexdigest()[:16]
+
+
+def _client(scheduler: str | None, workers: int | None):
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler:
+        return Client(scheduler), None
+    n = workers or min(2, os.cpu_count() or 1)
+    cluster = LocalCluster(
+        n_workers=n,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        silence_logs=logging.WARNING,
+    )
+    return Client(cluster), cluster
+
+
+def run_sweep(
+    sweep: Sweep,
+    store: Path,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    progress: bool = True,
+) -> dict:
+    """Compute every (cell, run) not already done; write the tidy table."""
+    store = Path(store)
+    data_root = str(store / "data")
+    threads = sweep.threads
+    cells = sweep.cells
+    groups = {_group(c.as_sets()): descriptor_sets(c.as_sets()) for c in cells}
+    jobs = [(c, r) for c in cells for r in range(sweep.runs)]
+    bar = tqdm(
+        total=len(jobs), desc=f"sweep {sweep.name}", disable=not progress or None
+    )
+    done, failures = [], []
+    t0 = time.perf_counter()
+    if scheduler == "serial":
+        preps = {}
+        for g, sets in groups.items():
+            try:
+                preps[g] = prepare(sets, data_root, threads)
+            except Exception as exc:
+                preps[g] = exc
+        for cell, r in jobs:
+            prep = preps[_group(cell.as_sets())]
+            try:
+                if isinstance(prep, Exception):
+                    raise prep
+                done.append(
+                    run_cell(
+                        cell.as_sets(),
+                        cell.method,
+                        r,
+                        list(sweep.splits),
+                        data_root,
+                        threads,
+                        prep,
+                        str(store),
+                        cell.label(),
+                    )
+                )
+            except Exception as exc:
+                failures.append(
+                    {**cell.label(), "run": r, "error": f"{type(exc).__name__}: {exc}"}
+                )
+            bar.update(1)
+    else:
+        from dask.distributed import as_completed
+
+        client, cluster = _client(scheduler, workers)
+        try:
+            pf = {
+                g: client.submit(
+                    prepare, sets, data_root, threads, key=f"prepare-{g}", pure=False
+                )
+                for g, sets in groups.items()
+            }
+            futures = {}
+            for cell, r in jobs:
+                fut = client.submit(
+                    run_cell,
+                    cell.as_sets(),
+                    cell.method,
+                    r,
+                    list(sweep.splits),
+                    data_root,
+                    threads,
+                    pf[_group(cell.as_sets())],
+                    str(store),
+                    cell.label(),
+                    key=f"run-{cell.key()}-{r}",
+                    pure=False,
+                )
+                futures[fut] = (cell, r)
+            for fut in as_completed(futures):
+                cell, r = futures[fut]
+                try:
+                    done.append(fut.result())
+                except Exception as exc:
+                    failures.append(
+                        {
+                            **cell.label(),
+                            "run": r,
+                            "error": f"{type(exc).__name__}: {exc}",
+                        }
+                    )
+                bar.update(1)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    bar.close()
+    wall = time.perf_counter() - t0
+    for f in failures:
+        logger.warning("sweep: cell failed: %s", f)
+    table = write_table(store / sweep.name, done)
+    (store / sweep.name / "failures.json").write_text(json.dumps(failures, indent=2))
+    return {
+        "table": str(table),
+        "rows": sum(1 for _ in open(table)) - 1,
+        "failures": failures,
+        "wall_s": wall,
+        "jobs": len(jobs),
+    }
+
+
+def write_table(folder: Path, paths: list[str]) -> Path:
+    """results.csv and results.parquet: a row per cell × run × split × method."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    rows = [row for p in sorted(paths) for row in json.loads(Path(p).read_text())]
+    if not rows:
+        raise CvgraphError("sweep: no cell finished; nothing to tabulate")
+    columns = list(dict.fromkeys(k for r in rows for k in r))
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / f"results.csv.tmp{os.getpid()}"
+    with tmp.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, columns)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, folder / "results.csv")
+    data = {c: [r.get(c) for r in rows] for c in columns}
+    ptmp = folder / f"results.parquet.tmp{os.getpid()}"
+    pq.write_table(pa.table(data), ptmp)
+    os.replace(ptmp, folder / "results.parquet")
+    return folder / "results.csv"

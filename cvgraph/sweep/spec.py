@@ -1,0 +1,106 @@
+"""Sweep files: a base of config overrides and grids whose cartesian products,
+united, are the cells of the study."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from ..config import load_config, parse_override
+from ..errors import CvgraphError
+
+KNOWN = {"name", "base", "runs", "grids", "splits", "threads"}
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One point of the study: config overrides and a method name."""
+
+    overrides: tuple[tuple[str, object], ...]
+    method: str
+
+    def as_sets(self) -> list[str]:
+        return [f"{k}={json.dumps(v)}" for k, v in self.overrides]
+
+    def label(self) -> dict:
+        return {**dict(self.overrides), "method": self.method}
+
+    def key(self) -> str:
+        blob = json.dumps([self.overrides, self.method], sort_keys=True, default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    name: str
+    runs: int
+    splits: tuple[str, ...]
+    threads: int
+    cells: tuple[Cell, ...]
+    source: Path
+
+    def config(self, cell: Cell):
+        """The resolved config of ``cell`` (strict: a mistyped key fails)."""
+        return load_config(None, cell.as_sets())
+
+
+def _check_overrides(path: Path, items: dict) -> None:
+    for key, value in items.items():
+        if key == "method":
+            continue
+        try:
+            load_config(None, [f"{key}={json.dumps(value)}"])
+        except CvgraphError as exc:
+            raise CvgraphError(f"{path}: {exc}") from None
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Parse and validate a sweep file."""
+    p = Path(path)
+    try:
+        data = yaml.safe_load(p.read_text())
+    except FileNotFoundError:
+        raise CvgraphError(f"{p}: file not found") from None
+    except yaml.YAMLError as exc:
+        raise CvgraphError(f"{p}: not valid YAML ({exc})") from None
+    if not isinstance(data, dict):
+        raise CvgraphError(f"{p}: a sweep file is a mapping")
+    unknown = set(data) - KNOWN
+    if unknown:
+        raise CvgraphError(f"{p}: unknown key(s) {', '.join(sorted(unknown))}")
+    base = data.get("base") or {}
+    grids = data.get("grids")
+    if not isinstance(base, dict) or not isinstance(grids, list) or not grids:
+        raise CvgraphError(
+            f"{p}: needs 'base' (a mapping) and 'grids' (a list of mappings)"
+        )
+    _check_overrides(p, base)
+    cells: dict[str, Cell] = {}
+    for i, grid in enumerate(grids):
+        if not isinstance(grid, dict) or "method" not in grid:
+            raise CvgraphError(
+                f"{p}: grids[{i}] must be a mapping with a 'method' list"
+            )
+        axes = {k: v if isinstance(v, list) else [v] for k, v in grid.items()}
+        for values in itertools.product(*axes.values()):
+            point = dict(zip(axes, values, strict=True))
+            _check_overrides(p, {k: v for k, v in point.items()})
+            method = point.pop("method")
+            merged = {**base, **point}
+            cell = Cell(tuple(sorted(merged.items())), str(method))
+            cells[cell.key()] = cell
+    for key, value in base.items():
+        parse_override(f"{key}={json.dumps(value)}")
+    return Sweep(
+        str(data.get("name", p.stem)),
+        int(data.get("runs", 5)),
+        tuple(data.get("splits", ["complete", "test"])),
+        int(data.get("threads", 1)),
+        tuple(cells.values()),
+        p,
+    )

@@ -1,0 +1,110 @@
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from cvgraph.errors import CvgraphError
+from cvgraph.sweep.run import run_sweep
+from cvgraph.sweep.spec import load_sweep
+
+SMOKE = Path(__file__).resolve().parents[3] / "configs" / "sweeps" / "smoke.yaml"
+
+
+def _rows(table: Path) -> list[dict]:
+    with table.open() as fh:
+        return list(csv.DictReader(fh))
+
+
+def test_the_smoke_grid():
+    sweep = load_sweep(SMOKE)
+    assert len(sweep.cells) == 4 and sweep.runs == 2
+    assert {c.method for c in sweep.cells} == {"capf", "fg-isam2"}
+    assert sweep.config(sweep.cells[0]).train.preset == "tiny"
+
+
+def test_a_serial_sweep_writes_a_tidy_table(tmp_path):
+    sweep = load_sweep(SMOKE)
+    out = run_sweep(sweep, tmp_path, scheduler="serial", progress=False)
+    rows = _rows(Path(out["table"]))
+    assert len(rows) == 4 * 2 * 2  # cells × runs × splits
+    assert {r["method"] for r in rows} == {"capf", "fg-isam2"}
+    for key in (
+        "dataset.altitude",
+        "run",
+        "split",
+        "mean_error",
+        "within_3sigma_x",
+        "nees",
+        "step_ms",
+        "recall_top1pct",
+        "recall_top10pct",
+        "model",
+    ):
+        assert key in rows[0]
+    assert len({r["model"] for r in rows}) == 2  # one network per altitude
+    table = pq.read_table(tmp_path / "smoke" / "results.parquet")
+    assert table.num_rows == 16
+
+
+def test_a_failing_cell_does_not_stop_the_others(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(
+        SMOKE.read_text().replace("method: [capf, fg-isam2]", "method: [capf, ekf]")
+    )
+    out = run_sweep(
+        load_sweep(bad), tmp_path / "store", scheduler="serial", progress=False
+    )
+    assert (
+        len(out["failures"]) == 2 * 2
+        and "unknown method 'ekf'" in out["failures"][0]["error"]
+    )
+    assert out["rows"] == 2 * 2 * 2  # the capf cells finished
+
+
+def test_bad_sweep_files_are_named(tmp_path):
+    f = tmp_path / "s.yaml"
+    f.write_text("base: {}\ngrids:\n  - {dataset.altitud: [50], method: [capf]}\n")
+    with pytest.raises(CvgraphError, match=r"s\.yaml.*unknown key 'dataset\.altitud'"):
+        load_sweep(f)
+    f.write_text("grids: []\n")
+    with pytest.raises(CvgraphError, match="needs 'base'"):
+        load_sweep(f)
+
+
+def test_a_killed_sweep_resumes_without_recomputing(tmp_path):
+    store = tmp_path / "store"
+    cmd = [
+        sys.executable,
+        "-m",
+        "cvgraph",
+        "sweep",
+        str(SMOKE),
+        "--store",
+        str(store),
+        "-q",
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.time() + 120
+    runs = store / "runs"
+    while time.time() < deadline and len(list(runs.glob("*.json"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the client, its cluster and its workers
+    proc.wait()
+    finished = {p: p.stat().st_mtime_ns for p in runs.glob("*.json")}
+    assert 2 <= len(finished) < 8, "kill the sweep midway"
+    out = run_sweep(load_sweep(SMOKE), store, scheduler="serial", progress=False)
+    assert out["rows"] == 16 and not out["failures"]
+    for p, mtime in finished.items():  # finished work was not redone
+        assert p.stat().st_mtime_ns == mtime
+    assert len(list(runs.glob("*.json"))) == 8
