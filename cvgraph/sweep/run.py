@@ -22,7 +22,22 @@ logger = logging.getLogger("cvgraph")
 
 
 def _group(sets: list[str]) -> str:
-    return hashlib.sha256(json.dumps(descriptor_sets(sets)).encode()).hexdigest()[:16]
+    """The descriptor identity of a cell, from its resolved settings (so that a
+    default spelt out and a default left out share one network)."""
+    import dataclasses
+
+    from ..config import load_config
+
+    cfg = load_config(None, descriptor_sets(sets))
+    blob = json.dumps(
+        [
+            dataclasses.asdict(cfg.dataset),
+            dataclasses.asdict(cfg.synthcity),
+            dataclasses.asdict(cfg.train),
+        ],
+        sort_keys=True,
+    )
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def _client(scheduler: str | None, workers: int | None):
@@ -53,7 +68,8 @@ def run_sweep(
     data_root = str(store / "data")
     threads = sweep.threads
     cells = sweep.cells
-    groups = {_group(c.as_sets()): descriptor_sets(c.as_sets()) for c in cells}
+    group_of = {c.key(): _group(c.as_sets()) for c in cells}
+    groups = {group_of[c.key()]: descriptor_sets(c.as_sets()) for c in cells}
     jobs = [(c, r) for c in cells for r in range(sweep.runs)]
     bar = tqdm(
         total=len(jobs), desc=f"sweep {sweep.name}", disable=not progress or None
@@ -68,7 +84,7 @@ def run_sweep(
             except Exception as exc:
                 preps[g] = exc
         for cell, r in jobs:
-            prep = preps[_group(cell.as_sets())]
+            prep = preps[group_of[cell.key()]]
             try:
                 if isinstance(prep, Exception):
                     raise prep
@@ -111,7 +127,7 @@ def run_sweep(
                     list(sweep.splits),
                     data_root,
                     threads,
-                    pf[_group(cell.as_sets())],
+                    pf[group_of[cell.key()]],
                     str(store),
                     cell.label(),
                     key=f"run-{cell.key()}-{r}",
