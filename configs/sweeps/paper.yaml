@@ -9,10 +9,10 @@ base: {}
 grids:
   # Altitude: retrieval and localisation against altitude (FOV 120°, -50°).
   - dataset.altitude: [30, 50, 70, 90, 110]
-    method: [capf, fg-isam2]
+    method: [dr, capf, fg-isam2]
   # Ground FOV (50 m, -50°).
   - dataset.fov: [90, 120, 150]
-    method: [capf, fg-isam2]
+    method: [dr, capf, fg-isam2]
   # Aerial pitch (50 m, FOV 120°): look-ahead against top-down.
   - dataset.pitch: [-50, -90]
     method: [ppf, capf, fg-isam2, fg-smoother]
