@@ -406,6 +406,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if out["failures"] else 0
 
 
+def _cmd_sweep_plot(args: argparse.Namespace) -> int:
+    from .plots.sweep import draw_sweep
+
+    for path in draw_sweep(args.folder):
+        print(path)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every sub-command."""
     parser = argparse.ArgumentParser(
@@ -490,6 +498,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_sweep)
+    p = sub.add_parser("sweep-plot", help="the paper's figures from a sweep's table")
+    p.add_argument("folder", help="the sweep's folder (holding results.csv)")
+    p.set_defaults(func=_cmd_sweep_plot)
     p = sub.add_parser("plot", help="redraw a results folder's figures from its files")
     p.add_argument("results")
     p.set_defaults(func=_cmd_plot)

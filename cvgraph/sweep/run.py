@@ -89,16 +89,19 @@ def run_sweep(
                 if isinstance(prep, Exception):
                     raise prep
                 done.append(
-                    run_cell(
-                        cell.as_sets(),
-                        cell.method,
-                        r,
-                        list(sweep.splits),
-                        data_root,
-                        threads,
-                        prep,
-                        str(store),
-                        cell.label(),
+                    (
+                        cell.study,
+                        run_cell(
+                            cell.as_sets(),
+                            cell.method,
+                            r,
+                            list(sweep.splits),
+                            data_root,
+                            threads,
+                            prep,
+                            str(store),
+                            cell.label(),
+                        ),
                     )
                 )
             except Exception as exc:
@@ -137,7 +140,7 @@ def run_sweep(
             for fut in as_completed(futures):
                 cell, r = futures[fut]
                 try:
-                    done.append(fut.result())
+                    done.append((cell.study, fut.result()))
                 except Exception as exc:
                     failures.append(
                         {
@@ -166,12 +169,17 @@ def run_sweep(
     }
 
 
-def write_table(folder: Path, paths: list[str]) -> Path:
-    """results.csv and results.parquet: a row per cell × run × split × method."""
+def write_table(folder: Path, done: list[tuple[str, str]]) -> Path:
+    """results.csv and results.parquet: a row per cell × run × split × method;
+    ``done`` pairs each finished artefact with its cell's ``study`` (grid axes)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    rows = [row for p in sorted(paths) for row in json.loads(Path(p).read_text())]
+    rows = [
+        {"study": study, **row}
+        for study, p in sorted(done)
+        for row in json.loads(Path(p).read_text())
+    ]
     if not rows:
         raise CvgraphError("sweep: no cell finished; nothing to tabulate")
     columns = list(dict.fromkeys(k for r in rows for k in r))

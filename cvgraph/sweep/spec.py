@@ -23,12 +23,18 @@ class Cell:
 
     overrides: tuple[tuple[str, object], ...]
     method: str
+    axes: frozenset[str] = frozenset()  # the grid keys that vary it (not in key())
 
     def as_sets(self) -> list[str]:
         return [f"{k}={json.dumps(v)}" for k, v in self.overrides]
 
     def label(self) -> dict:
         return {**dict(self.overrides), "method": self.method}
+
+    @property
+    def study(self) -> str:
+        """The grid axes that vary this cell, e.g. ``dataset.altitude``."""
+        return "+".join(sorted(self.axes))
 
     def key(self) -> str:
         blob = json.dumps([self.overrides, self.method], sort_keys=True, default=str)
@@ -92,7 +98,10 @@ def load_sweep(path: str | Path) -> Sweep:
             _check_overrides(p, {k: v for k, v in point.items()})
             method = point.pop("method")
             merged = {**base, **point}
-            cell = Cell(tuple(sorted(merged.items())), str(method))
+            cell = Cell(tuple(sorted(merged.items())), str(method), frozenset(point))
+            if cell.key() in cells:  # the same cell from another grid
+                old = cells[cell.key()]
+                cell = Cell(old.overrides, old.method, old.axes | cell.axes)
             cells[cell.key()] = cell
     for key, value in base.items():
         parse_override(f"{key}={json.dumps(value)}")

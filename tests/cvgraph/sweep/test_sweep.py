@@ -108,3 +108,13 @@ def test_a_killed_sweep_resumes_without_recomputing(tmp_path):
     for p, mtime in finished.items():  # finished work was not redone
         assert p.stat().st_mtime_ns == mtime
     assert len(list(runs.glob("*.json"))) == 8
+
+
+def test_sweep_plot_draws_the_study_from_the_table(tmp_path):
+    from cvgraph.plots.sweep import draw_sweep
+
+    run_sweep(load_sweep(SMOKE), tmp_path, scheduler="serial", progress=False)
+    rows = _rows(tmp_path / "smoke" / "results.csv")
+    assert {r["study"] for r in rows} == {"dataset.altitude"}
+    paths = draw_sweep(tmp_path / "smoke")
+    assert {p.name for p in paths} == {"against_altitude.png", "against_altitude.pdf"}
