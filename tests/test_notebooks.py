@@ -42,7 +42,11 @@ def results(tmp_path_factory):
 
 
 def test_there_are_notebooks():
-    assert {p.name for p in NOTEBOOKS} == {"compare.ipynb", "error_bands.ipynb"}
+    assert {p.name for p in NOTEBOOKS} == {
+        "compare.ipynb",
+        "design_choices.ipynb",
+        "error_bands.ipynb",
+    }
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
@@ -50,6 +54,9 @@ def test_notebook_runs_and_is_committed_without_outputs(path, results, monkeypat
     nb = nbformat.read(path, as_version=4)
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code")
     monkeypatch.setenv("CVGRAPH_RESULTS", str(results))
+    monkeypatch.setenv(
+        "CVGRAPH_SMOKE", str(Path(__file__).parents[1] / "configs/sweeps/smoke.yaml")
+    )
     monkeypatch.setenv("MPLBACKEND", "Agg")
     NotebookClient(nb, timeout=300, kernel_name="python3").execute()
     assert any(c.get("outputs") for c in nb.cells if c.cell_type == "code")
