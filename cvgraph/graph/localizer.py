@@ -152,6 +152,7 @@ class FactorGraphLocalizer:
             self._new_values.insert(X(0), prior.mean)
         self._stamps.insert((X(0), 0.0))
         self.n_fixes = 0
+        self.n_outliers = 0  # fixes the GNC smoother rejected
         if self.mode == "isam2":
             params = gtsam.ISAM2Params()
             params.setRelinearizeThreshold(0.01)

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import yaml
 
-from ..config import load_config, parse_override
+from ..config import load_config
 from ..errors import CvgraphError
 
 KNOWN = {"name", "base", "runs", "grids", "splits", "threads"}
@@ -95,7 +95,7 @@ def load_sweep(path: str | Path) -> Sweep:
         axes = {k: v if isinstance(v, list) else [v] for k, v in grid.items()}
         for values in itertools.product(*axes.values()):
             point = dict(zip(axes, values, strict=True))
-            _check_overrides(p, {k: v for k, v in point.items()})
+            _check_overrides(p, point)
             method = point.pop("method")
             merged = {**base, **point}
             cell = Cell(tuple(sorted(merged.items())), str(method), frozenset(point))
@@ -103,8 +103,6 @@ def load_sweep(path: str | Path) -> Sweep:
                 old = cells[cell.key()]
                 cell = Cell(old.overrides, old.method, old.axes | cell.axes)
             cells[cell.key()] = cell
-    for key, value in base.items():
-        parse_override(f"{key}={json.dumps(value)}")
     return Sweep(
         str(data.get("name", p.stem)),
         int(data.get("runs", 5)),
