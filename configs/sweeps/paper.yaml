@@ -19,7 +19,7 @@ grids:
   # Fusion method at the reference setting; PPF's k.
   - method: [ppf]
     ppf.k: [5, 10, 20, 40]
-  - method: [capf, fg-isam2, fg-fixed-lag, fg-smoother]
+  - method: [dr, ppf, capf, fg-isam2, fg-fixed-lag, fg-smoother]
   # Particle count.
   - method: [capf, ppf]
     filter.n_particles: [100, 200, 1000]
