@@ -297,29 +297,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     )
     wall = time.perf_counter() - t0
     if args.json:
-        keep = (
-            "method",
-            "split",
-            "runs",
-            "n_steps",
-            "mean_error",
-            "std_error",
-            "rmse",
-            "median_error",
-            "max_error",
-            "mean_abs_x",
-            "mean_abs_y",
-            "mean_abs_lateral",
-            "mean_abs_longitudinal",
-            "within_3sigma_x",
-            "within_3sigma_y",
-            "nees",
-            "nees_bounds",
-            "within_5m",
-            "within_10m",
-            "within_25m",
-            "step_ms",
-        )
+        from .harness.metrics import METRIC_KEYS
+
+        keep = ("method", "split", "runs", *METRIC_KEYS, "nees_bounds")
         metrics = [{k: r[k] for k in keep if k in r} for r in result["metrics"]]
         print(
             json.dumps(

@@ -9,44 +9,20 @@ import os
 import platform
 import shutil
 import subprocess
-import zlib
 from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
-import cvgraph_pf as pf
-
 from .. import __version__
 from ..data.registry import resolve
 from ..errors import CvgraphError
-from ..evidence.steps import DriveEvidence
-from . import methods as registry
 from .files import write_errors_csv, write_json, write_metrics_csv, write_tum
-from .metrics import step_errors, track_metrics
-from .runs import Run, draw_runs, run_estimator
+from .metrics import METRIC_KEYS, step_errors, track_metrics
+from .scenario import drive_map, evaluate, realisations, split_evidence
 
 logger = logging.getLogger("cvgraph")
-SUMMARY = (
-    "n_steps",
-    "mean_error",
-    "std_error",
-    "rmse",
-    "median_error",
-    "max_error",
-    "mean_abs_x",
-    "mean_abs_y",
-    "mean_abs_lateral",
-    "mean_abs_longitudinal",
-    "within_3sigma_x",
-    "within_3sigma_y",
-    "nees",
-    "within_5m",
-    "within_10m",
-    "within_25m",
-    "step_ms",
-)
 
 
 def _versions() -> dict:
@@ -88,7 +64,7 @@ def _descriptors(resolved, ds, cfg, descriptors: Path | None, progress: bool):
 
 def _summarise(per_run: list[dict]) -> dict:
     out = {"runs": len(per_run)}
-    for key in SUMMARY:
+    for key in METRIC_KEYS:
         vals = [r[key] for r in per_run if key in r]
         if vals:
             out[key] = float(np.mean(vals)) if key != "n_steps" else int(vals[0])
@@ -120,9 +96,7 @@ def run_comparison(
         )
     ds = resolved.load()
     desc = _descriptors(resolved, ds, cfg, descriptors, progress)
-    aerial = ds.aerial(resolved.aerial_variant)
-    rows = aerial.positions(ds.drive.aerial_id)
-    amap = pf.AerialMap(aerial.xy[rows], desc.aerial[rows])  # the drive's aerial map
+    amap = drive_map(ds, resolved.aerial_variant, desc)
 
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
@@ -167,39 +141,14 @@ def _compare(
         leave=False,
     )
     for split in resolved.splits:
-        seq = ds.split(split)
-        mask = np.isin(ds.drive.ids, seq.ids)
+        seq, evidence = split_evidence(ds, split, desc, amap, cfg)
         truth, yaw, t = seq.xy, seq.yaw, seq.t
-        evidence = DriveEvidence(
-            amap, desc.ground[mask], cfg.evidence.k_max, cfg.evidence.index
-        )
-        realisations = draw_runs(
-            truth, runs, cfg.odometry.sigma, cfg.start.sigma, cfg.seed
-        )
-        if start == "unknown":
-            prior, _ = pf.prior_from_query(
-                amap,
-                evidence[0],
-                cfg.start.unknown_k,
-                cfg.start.unknown_sigma,
-                cfg.ppf.bandwidth,
-            )
-            realisations = [Run(r.index, r.motions, prior) for r in realisations]
+        runs_ = realisations(seq, evidence, amap, cfg, runs, start)
         write_tum(tmp / "trajectories" / f"{split}_ground_truth.tum", t, truth, yaw)
         for method in methods:
             per_run = []
-            for run in realisations:
-                rng = np.random.default_rng(
-                    [cfg.seed, run.index, zlib.crc32(method.encode())]
-                )
-                est = registry.build(method, cfg, amap, rng)
-                track = run_estimator(
-                    est, run, evidence, smoothed=registry.smoothed(method)
-                )
-                if not np.isfinite(track.mean).all():
-                    raise CvgraphError(
-                        f"compare: {method} produced a non-finite estimate"
-                    )
+            for run in runs_:
+                track = evaluate(method, cfg, amap, evidence, run)
                 m = track_metrics(truth, track.mean, track.cov, yaw, track.step_s)
                 per_run.append(m)
                 per_run_all.append(

@@ -9,30 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-METRIC_COLUMNS = [
-    "method",
-    "split",
-    "runs",
-    "n_steps",
-    "mean_error",
-    "std_error",
-    "rmse",
-    "median_error",
-    "max_error",
-    "mean_abs_x",
-    "mean_abs_y",
-    "mean_abs_lateral",
-    "mean_abs_longitudinal",
-    "within_3sigma_x",
-    "within_3sigma_y",
-    "nees",
-    "nees_low",
-    "nees_high",
-    "within_5m",
-    "within_10m",
-    "within_25m",
-    "step_ms",
-]
+from .metrics import METRIC_KEYS
+
+METRIC_COLUMNS = ["method", "split", "runs", *METRIC_KEYS, "nees_low", "nees_high"]
 ERROR_COLUMNS = [
     "split",
     "method",

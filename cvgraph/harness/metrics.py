@@ -6,6 +6,26 @@ import numpy as np
 from scipy.stats import chi2
 
 RECALL_RADII = (5.0, 10.0, 25.0)
+# The scalar metrics of a track, in the order tables show them.
+METRIC_KEYS = (
+    "n_steps",
+    "mean_error",
+    "std_error",
+    "rmse",
+    "median_error",
+    "max_error",
+    "mean_abs_x",
+    "mean_abs_y",
+    "mean_abs_lateral",
+    "mean_abs_longitudinal",
+    "within_3sigma_x",
+    "within_3sigma_y",
+    "nees",
+    "within_5m",
+    "within_10m",
+    "within_25m",
+    "step_ms",
+)
 
 
 def step_errors(truth: np.ndarray, mean: np.ndarray, yaw: np.ndarray | None) -> dict:

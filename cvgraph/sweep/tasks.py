@@ -11,7 +11,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import zlib
 from pathlib import Path
 
 import numpy as np
@@ -78,50 +77,23 @@ def run_cell(
     )
     if out.is_file():
         return str(out)
-    import cvgraph_pf as pf
-
     from ..data.registry import resolve
     from ..descriptors.pipeline import ensure_descriptors
-    from ..evidence.steps import DriveEvidence
-    from ..harness import methods
     from ..harness.metrics import track_metrics
-    from ..harness.runs import draw_runs, run_estimator
+    from ..harness.scenario import drive_map, evaluate, realisations, split_evidence
 
     cfg = _config(sets, data_root, threads)
     resolved = resolve("synthcity", cfg)
     ds = resolved.load()
     desc = ensure_descriptors(resolved, ds, cfg.train, progress=False)
-    aerial = ds.aerial(resolved.aerial_variant)
-    amap = pf.AerialMap(
-        aerial.xy[aerial.positions(ds.drive.aerial_id)],
-        desc.aerial[aerial.positions(ds.drive.aerial_id)],
-    )
+    amap = drive_map(ds, resolved.aerial_variant, desc)
     rows = []
     for split in splits:
-        seq = ds.split(split)
-        mask = np.isin(ds.drive.ids, seq.ids)
-        evidence = DriveEvidence(
-            amap, desc.ground[mask], cfg.evidence.k_max, cfg.evidence.index
-        )
-        realisation = draw_runs(
-            seq.xy, run + 1, cfg.odometry.sigma, cfg.start.sigma, cfg.seed
-        )[run]
-        if cfg.start.mode == "unknown":
-            from ..harness.runs import Run
-
-            prior, _ = pf.prior_from_query(
-                amap,
-                evidence[0],
-                cfg.start.unknown_k,
-                cfg.start.unknown_sigma,
-                cfg.ppf.bandwidth,
-            )
-            realisation = Run(realisation.index, realisation.motions, prior)
-        rng = np.random.default_rng([cfg.seed, run, zlib.crc32(method.encode())])
-        est = methods.build(method, cfg, amap, rng)
-        track = run_estimator(
-            est, realisation, evidence, smoothed=methods.smoothed(method)
-        )
+        seq, evidence = split_evidence(ds, split, desc, amap, cfg)
+        realisation = realisations(seq, evidence, amap, cfg, run + 1, cfg.start.mode)[
+            run
+        ]
+        track = evaluate(method, cfg, amap, evidence, realisation)
         m = track_metrics(seq.xy, track.mean, track.cov, seq.yaw, track.step_s)
         lo, hi = m.pop("nees_bounds")
         rows.append(

@@ -126,7 +126,9 @@ def test_unknown_start_gives_every_method_the_same_prior(city, monkeypatch, caps
 def test_an_interrupted_run_leaves_no_folder(city, monkeypatch):
     root, path = city
     monkeypatch.setenv("CVGRAPH_DATA", str(root / "cache"))
-    real = compare_mod.run_estimator
+    from cvgraph.harness import scenario
+
+    real = scenario.run_estimator
     calls = {"n": 0}
 
     def dies(*a, **k):
@@ -135,7 +137,7 @@ def test_an_interrupted_run_leaves_no_folder(city, monkeypatch):
             raise KeyboardInterrupt
         return real(*a, **k)
 
-    monkeypatch.setattr(compare_mod, "run_estimator", dies)
+    monkeypatch.setattr(scenario, "run_estimator", dies)
     cfg = load_config(None, TINY[1::2])
     out = root / "interrupted"
     with pytest.raises(KeyboardInterrupt):

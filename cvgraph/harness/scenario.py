@@ -1,0 +1,57 @@
+"""The pieces of one evaluation, shared by ``cvgraph compare`` and the sweeps:
+the drive's aerial map, a split's evidence, its runs, one estimator's track."""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+
+import cvgraph_pf as pf
+
+from ..errors import CvgraphError
+from ..evidence.steps import DriveEvidence
+from . import methods as registry
+from .runs import Run, Track, draw_runs, run_estimator
+
+
+def drive_map(ds, aerial_variant: str, desc) -> pf.AerialMap:
+    """The aerial images paired with the drive, with their descriptors."""
+    aerial = ds.aerial(aerial_variant)
+    rows = aerial.positions(ds.drive.aerial_id)
+    return pf.AerialMap(aerial.xy[rows], desc.aerial[rows])
+
+
+def split_evidence(ds, split: str, desc, amap: pf.AerialMap, cfg):
+    """A split's poses and the evidence of its queries (searched once)."""
+    seq = ds.split(split)
+    queries = desc.ground[np.isin(ds.drive.ids, seq.ids)]
+    return seq, DriveEvidence(amap, queries, cfg.evidence.k_max, cfg.evidence.index)
+
+
+def realisations(
+    seq, evidence, amap: pf.AerialMap, cfg, runs: int, start: str
+) -> list[Run]:
+    """``runs`` noise realisations; with an unknown start every run (and every
+    method) starts from the first query's fix, σ = ``start.unknown_sigma``."""
+    out = draw_runs(seq.xy, runs, cfg.odometry.sigma, cfg.start.sigma, cfg.seed)
+    if start == "unknown":
+        prior, _ = pf.prior_from_query(
+            amap,
+            evidence[0],
+            cfg.start.unknown_k,
+            cfg.start.unknown_sigma,
+            cfg.ppf.bandwidth,
+        )
+        out = [Run(r.index, r.motions, prior) for r in out]
+    return out
+
+
+def evaluate(method: str, cfg, amap: pf.AerialMap, evidence, run: Run) -> Track:
+    """One method on one run; its own randomness seeded from (seed, run, method)."""
+    rng = np.random.default_rng([cfg.seed, run.index, zlib.crc32(method.encode())])
+    est = registry.build(method, cfg, amap, rng)
+    track = run_estimator(est, run, evidence, smoothed=registry.smoothed(method))
+    if not np.isfinite(track.mean).all():
+        raise CvgraphError(f"{method}: produced a non-finite estimate")
+    return track
