@@ -10,6 +10,7 @@ and field.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import struct
 from dataclasses import dataclass, field
@@ -361,15 +362,14 @@ def load_dataset(path: str | Path, check_image_files: bool = True) -> Dataset:
             raise CvgraphError(
                 f"{vpath}: rows must match poses.csv one to one (same t)"
             )
-        object.__setattr__(drive, "velocity", np.c_[vel["vx"], vel["vy"]])
+        drive = dataclasses.replace(drive, velocity=np.c_[vel["vx"], vel["vy"]])
     if (root / "imu.csv").exists():
         ipath = root / "imu.csv"
         imu = read_table(ipath, IMU_COLUMNS)
         _check_times(ipath, imu["t"])
-        object.__setattr__(
+        drive = dataclasses.replace(
             drive,
-            "imu",
-            Imu(
+            imu=Imu(
                 imu["t"],
                 np.c_[imu["ax"], imu["ay"], imu["az"]],
                 np.c_[imu["gx"], imu["gy"], imu["gz"]],

@@ -141,6 +141,7 @@ class FactorGraphLocalizer:
         self._new_values = gtsam.Values()
         self._stamps = gtsam.FixedLagSmootherKeyTimestampMap()
         self._yaw = [0.0]
+        self._belief_mean = np.array(prior.mean)  # the latest solved position
         if self.odometry == "pose2":  # heading unknown until the first PoseMotion
             cov3 = np.zeros((3, 3))
             cov3[:2, :2], cov3[2, 2] = prior.cov, np.pi**2
@@ -243,7 +244,7 @@ class FactorGraphLocalizer:
         return np.asarray(read()), np.asarray(marginal)
 
     def _latest(self) -> np.ndarray:
-        return self._belief_mean if hasattr(self, "_belief_mean") else self._guess[-1]
+        return self._belief_mean
 
     def _solve(self, fix: Fix | None) -> Belief:
         key = X(self.t)

@@ -21,13 +21,19 @@ class Run:
 
 
 def draw_runs(
-    truth: np.ndarray, runs: int, odometry_sigma: float, start_sigma: float, seed: int
+    truth: np.ndarray,
+    runs: int,
+    odometry_sigma: float,
+    start_sigma: float,
+    seed: int,
+    only: int | None = None,
 ) -> list[Run]:
     """The paper's noise: true increments plus N(0, σ²I) per step; a start prior
-    of ``start_sigma`` whose mean is one draw off the truth."""
+    of ``start_sigma`` whose mean is one draw off the truth. Run r depends on
+    (seed, r) alone, so ``only=r`` draws just that one."""
     out = []
     delta = np.diff(truth, axis=0)
-    for r in range(runs):
+    for r in range(runs) if only is None else [only]:
         rng = np.random.default_rng([seed, r])
         noisy = delta + rng.normal(0.0, odometry_sigma, delta.shape)
         motions = [Motion.isotropic(d, odometry_sigma) for d in noisy]

@@ -30,11 +30,17 @@ def split_evidence(ds, split: str, desc, amap: pf.AerialMap, cfg):
 
 
 def realisations(
-    seq, evidence, amap: pf.AerialMap, cfg, runs: int, start: str
+    seq,
+    evidence,
+    amap: pf.AerialMap,
+    cfg,
+    runs: int,
+    start: str,
+    only: int | None = None,
 ) -> list[Run]:
-    """``runs`` noise realisations; with an unknown start every run (and every
-    method) starts from the first query's fix, σ = ``start.unknown_sigma``."""
-    out = draw_runs(seq.xy, runs, cfg.odometry.sigma, cfg.start.sigma, cfg.seed)
+    """``runs`` noise realisations (or just run ``only``); with an unknown start
+    every run (and every method) starts from the first query's fix."""
+    out = draw_runs(seq.xy, runs, cfg.odometry.sigma, cfg.start.sigma, cfg.seed, only)
     if start == "unknown":
         prior, _ = pf.prior_from_query(
             amap,

@@ -8,6 +8,7 @@ leaves at most temporary files, never a half artefact taken for a whole one.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -50,6 +51,34 @@ def prepare(sets: list[str], data_root: str, threads: int) -> dict:
     }
 
 
+@functools.lru_cache(maxsize=8)
+def _split_inputs(
+    dsets: tuple[str, ...],
+    data_root: str,
+    threads: int,
+    split: str,
+    k_max: int,
+    index: str,
+):
+    """A split's poses, evidence and aerial map, kept per worker process: every
+    job of a network reuses them instead of reloading the dataset and its
+    descriptors and searching again (the evidence itself is read-only)."""
+    from types import SimpleNamespace
+
+    from ..data.registry import resolve
+    from ..descriptors.pipeline import ensure_descriptors
+    from ..harness.scenario import drive_map, split_evidence
+
+    cfg = _config(list(dsets), data_root, threads)
+    resolved = resolve("synthcity", cfg)
+    ds = resolved.load()
+    desc = ensure_descriptors(resolved, ds, cfg.train, progress=False)
+    amap = drive_map(ds, resolved.aerial_variant, desc)
+    evidence_cfg = SimpleNamespace(evidence=SimpleNamespace(k_max=k_max, index=index))
+    seq, evidence = split_evidence(ds, split, desc, amap, evidence_cfg)
+    return seq, evidence, amap
+
+
 def result_key(
     sets: list[str], method: str, run: int, splits: list[str], weights: str
 ) -> str:
@@ -77,22 +106,23 @@ def run_cell(
     )
     if out.is_file():
         return str(out)
-    from ..data.registry import resolve
-    from ..descriptors.pipeline import ensure_descriptors
     from ..harness.metrics import track_metrics
-    from ..harness.scenario import drive_map, evaluate, realisations, split_evidence
+    from ..harness.scenario import evaluate, realisations
 
     cfg = _config(sets, data_root, threads)
-    resolved = resolve("synthcity", cfg)
-    ds = resolved.load()
-    desc = ensure_descriptors(resolved, ds, cfg.train, progress=False)
-    amap = drive_map(ds, resolved.aerial_variant, desc)
     rows = []
     for split in splits:
-        seq, evidence = split_evidence(ds, split, desc, amap, cfg)
-        realisation = realisations(seq, evidence, amap, cfg, run + 1, cfg.start.mode)[
-            run
-        ]
+        seq, evidence, amap = _split_inputs(
+            tuple(descriptor_sets(sets)),
+            data_root,
+            threads,
+            split,
+            cfg.evidence.k_max,
+            cfg.evidence.index,
+        )
+        realisation = realisations(
+            seq, evidence, amap, cfg, run + 1, cfg.start.mode, only=run
+        )[0]
         track = evaluate(method, cfg, amap, evidence, realisation)
         m = track_metrics(seq.xy, track.mean, track.cov, seq.yaw, track.step_s)
         lo, hi = m.pop("nees_bounds")
