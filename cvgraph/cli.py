@@ -192,66 +192,51 @@ def _cmd_recall(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from .evidence.recall import split_recall
+    from .evidence.report import evidence_report, split_inputs
+    from .plots.evidence import draw_evidence
 
     cfg, resolved, ds = _resolved_dataset(args)
     d = _descriptors(args, cfg, resolved, ds)
     train_xy = ds.split("train").xy
     if ds.extra is not None:
         train_xy = np.vstack([train_xy, ds.extra.xy])
-    reports = {
-        s: split_recall(
-            ds,
-            s,
-            resolved.aerial_variant,
-            d,
-            far_from=train_xy if s == "test" else None,
+    reports = {}
+    for s in resolved.splits:
+        inputs = split_inputs(ds, s, resolved.aerial_variant, d, cfg.evidence)
+        far = train_xy if s == "test" else None
+        reports[s] = evidence_report(
+            ds, s, resolved.aerial_variant, d, inputs, cfg, far_from=far
         )
-        for s in resolved.splits
-    }
-    head = reports.get("test") or next(iter(reports.values()))
-    out = {**head, "dataset": str(ds.root), "descriptors": d.model, "splits": reports}
+    splits = {s: {**r.recall, **r.accuracy.as_dict()} for s, r in reports.items()}
+    head = splits.get("test") or next(iter(splits.values()))
+    out = {**head, "dataset": str(ds.root), "descriptors": d.model, "splits": splits}
     plot = Path(args.plot or f"recall-{Path(args.dataset).name}.png")
-    _plot_recall(reports, plot)
-    out["plot"] = str(plot)
+    out["plot"] = str(draw_evidence(reports, plot))
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    for s, r in reports.items():
+    for s, r in splits.items():
         line = (
             f"{s:9s} recall@top-1% {r['recall_top1pct']:.3f}  "
-            f"@top-10% {r['recall_top10pct']:.3f}  ({r['n_queries']} queries)"
+            f"@top-10% {r['recall_top10pct']:.3f}  ({r['n_queries']} queries, "
+            f"{r['n_aerial']} aerial images: database {r['database']})"
         )
         far = r.get("beyond_50m")
         if far and far["n_queries"]:
             line += (
-                f"  | >50 m from training: {far['recall_top1pct']:.3f} / "
-                f"{far['recall_top10pct']:.3f} ({far['n_queries']})"
+                f"\n          >50 m from training: {far['recall_top1pct']:.3f} / "
+                f"{far['recall_top10pct']:.3f} ({far['n_queries']} queries)"
             )
         print(line)
-    print(f"curve: {plot}")
+        print(
+            f"          fix within 10 / 25 / 50 m: {r['fix_within_10m']:.3f} / "
+            f"{r['fix_within_25m']:.3f} / {r['fix_within_50m']:.3f}  "
+            f"top-1 within 25 m: {r['top1_within_25m']:.3f}  median fix error "
+            f"{r['median_fix_error']:.1f} m  runs > 25 m off: mean "
+            f"{r['mean_bad_run']:.1f}, longest {r['longest_bad_run']} steps"
+        )
+    print(f"figure: {plot}")
     return 0
-
-
-def _plot_recall(reports: dict, path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    for s, r in reports.items():
-        ax.plot(r["curve"]["percent"], r["curve"]["recall"], label=s)
-    ax.set_xscale("log")
-    ax.set_xlabel("top-k % of the aerial database")
-    ax.set_ylabel("recall")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    fig.tight_layout()
-    tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
 
 
 def _cmd_descriptors_import(args: argparse.Namespace) -> int:
@@ -309,6 +294,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
                     "wall_s": wall,
                     "start": start,
                     "dataset": result["dataset"],
+                    "evidence": result["evidence"],
                 },
                 indent=2,
             )
@@ -334,6 +320,22 @@ def _print_table(result: dict, wall: float) -> None:
             for s in splits
         ]
         print(f"| {m} | " + " | ".join(cells) + " |")
+    print()
+    print(f"Evidence (evidence.database = {result['dataset']['database']})")
+    print(
+        "| split | database | recall@1 % / 10 % | fix within 10 / 25 / 50 m "
+        "| median fix error | longest run > 25 m |"
+    )
+    print("|---|---:|---:|---:|---:|---:|")
+    for s in splits:
+        e = result["evidence"][s]
+        print(
+            f"| {s} | {e['n_aerial']} images "
+            f"| {e['recall_top1pct']:.3f} / {e['recall_top10pct']:.3f} "
+            f"| {e['fix_within_10m']:.2f} / {e['fix_within_25m']:.2f} / "
+            f"{e['fix_within_50m']:.2f} | {e['median_fix_error']:.1f} m "
+            f"| {e['longest_bad_run']} steps |"
+        )
     print()
     print("Consistency and speed")
     print(
@@ -456,7 +458,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--descriptors", help="use this descriptor file instead")
     p.add_argument("--json", action="store_true", help="print JSON")
-    p.add_argument("--plot", help="curve PNG (default recall-NAME.png)")
+    p.add_argument(
+        "--plot",
+        help="recall curve and fix error along the drive, PNG "
+        "(default recall-NAME.png)",
+    )
     p.set_defaults(func=_cmd_recall)
     p = dataset_command(
         "compare", "every estimator on the same descriptors and noise", "synthcity"

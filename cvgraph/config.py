@@ -111,7 +111,9 @@ class TrainConfig:
 
     preset: str = "cpu"  # cpu | paper | tiny
     epochs: int = 12
-    time_budget_s: float = 600.0  # stop (and save) when this is spent
+    # Per call; when it runs out before the last epoch the command fails (and
+    # resumes from its checkpoint next time): the epochs decide the model.
+    time_budget_s: float | None = 3600.0
     batch_size: int = 32
     lr: float = 1e-3  # peak of the one-cycle schedule
     weight_decay: float = 1e-4
@@ -130,6 +132,9 @@ class EvidenceConfig:
     """Retrieval shared by every estimator."""
 
     index: str = "flat-l2"  # flat-l2 | flat-ip (exact) | hnsw | ivf (approximate)
+    # What a split is localised against: split (its own aerial images, the
+    # paper's protocol) | drive (every drive image) | drive+extra
+    database: str = "split"
     k_max: int = 50  # top-k searched once per query for the whole drive
 
 
@@ -197,6 +202,7 @@ _CHOICES = {
     "synthcity.split": ("paper", "interleaved"),
     "train.preset": ("cpu", "paper", "tiny"),
     "evidence.index": ("flat-l2", "flat-ip", "hnsw", "ivf"),
+    "evidence.database": ("split", "drive", "drive+extra"),
     "graph.kernel": ("gm", "cauchy", "dcs", "huber", "none"),
 }
 

@@ -61,11 +61,11 @@ def ensure_model(
     if (out / "model.json").is_file():
         return out
     logger.warning(
-        "no trained model for %s (%s, %s): training one now (budget %.0f s) into %s",
+        "no trained model for %s (%s, %s): training one now (%d epochs) into %s",
         ds.name,
         resolved.ground_variant,
         resolved.aerial_variant,
-        train_cfg.time_budget_s,
+        train_cfg.epochs,
         out,
     )
     pairs = training_pairs(ds, resolved.ground_variant, resolved.aerial_variant)

@@ -87,9 +87,11 @@ def _kmeans_init(model: CVMNet, pairs: Pairs, seed: int) -> None:
 
 
 def run_hash(cfg, data_key: str) -> str:
-    blob = json.dumps(
-        {"train": dataclasses.asdict(cfg), "data": data_key}, sort_keys=True
-    )
+    """Identity of a trained model: every setting that decides its weights (the
+    time budget does not: it can only fail a run, never shorten one)."""
+    settings = dataclasses.asdict(cfg)
+    settings.pop("time_budget_s")
+    blob = json.dumps({"train": settings, "data": data_key}, sort_keys=True)
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 
@@ -103,7 +105,11 @@ def train(
     progress: bool = True,
 ) -> dict:
     """Train and save ``model.safetensors`` + ``model.json`` in ``out_dir``; a
-    ``checkpoint.pt`` there from an interrupted run of the same config resumes."""
+    ``checkpoint.pt`` there from an interrupted run of the same config resumes.
+
+    Every epoch is trained: when ``cfg.time_budget_s`` (per call) runs out
+    first, the call fails and leaves only the checkpoint, so that no shorter
+    model is ever taken for the finished one."""
     from safetensors.torch import save_file
 
     if cfg.preset not in PRESETS:
@@ -142,6 +148,7 @@ def train(
         _kmeans_init(model, pairs, cfg.seed)
     xy = torch.from_numpy(pairs.xy).float()
     g_all, a_all = pairs.ground, pairs.aerial
+    this_call = 0.0  # the budget is per call: a resumed run gets it afresh
     for epoch in range(start_epoch, cfg.epochs):
         t0 = time.perf_counter()
         model.train()
@@ -185,21 +192,29 @@ def train(
         tmp = ckpt.with_name(f"checkpoint.tmp{os.getpid()}")
         torch.save(state, tmp)
         os.replace(tmp, ckpt)
-        if spent >= cfg.time_budget_s and epoch + 1 < cfg.epochs:
-            logger.warning(
-                "train: time budget %.0f s spent after epoch %d",
-                cfg.time_budget_s,
-                epoch + 1,
+        this_call += time.perf_counter() - t0
+        budget = cfg.time_budget_s
+        if budget is not None and this_call >= budget and epoch + 1 < cfg.epochs:
+            # The epoch count decides the model, never the machine's load: an
+            # unfinished model is not saved as one; the checkpoint resumes it.
+            raise CvgraphError(
+                f"train: the time budget of {budget:.0f} s was spent after epoch "
+                f"{epoch + 1} of {cfg.epochs}; no model was saved. Run the same "
+                f"command again to resume from {ckpt}, or raise "
+                "train.time_budget_s (null: no budget)"
             )
-            break
-    save_file(model.state_dict(), str(out_dir / "model.safetensors"))
+    tmp = out_dir / f"model.tmp{os.getpid()}"
+    save_file(model.state_dict(), str(tmp))
+    os.replace(tmp, out_dir / "model.safetensors")
     meta = {
         "preset": PRESETS[cfg.preset].as_dict(),
         "panorama": panorama,
         "train": dataclasses.asdict(cfg),
         "history": history,
     }
-    (out_dir / "model.json").write_text(json.dumps(meta, indent=2))
+    # model.json last: its presence is what marks a finished model.
+    tmp.write_text(json.dumps(meta, indent=2))
+    os.replace(tmp, out_dir / "model.json")
     ckpt.unlink(missing_ok=True)
     return meta
 

@@ -55,31 +55,33 @@ def split_recall(
     split: str,
     aerial_variant: str,
     descriptors,
+    database: str = "split",
     far_from=None,
     far_metres: float = 50.0,
 ) -> dict:
-    """Recall of one split as the paper measures it: its ground descriptors
-    against its own paired aerial images. ``far_from (M, 2)``: also report the
-    queries more than ``far_metres`` from all of these positions."""
-    drive = ds.drive
-    rows = (
-        np.flatnonzero(drive.split == split)
-        if split != "complete"
-        else np.arange(len(drive))
-    )
-    aerial = ds.aerial(aerial_variant)
-    db_rows = aerial.positions(drive.aerial_id[rows])
+    """Recall of one split's queries against the ``database`` that localises
+    them (``split``, the paper's: its own paired aerial images). ``far_from
+    (M, 2)``: also report the queries more than ``far_metres`` from all of
+    these positions."""
+    from .database import database_rows, true_pairs
+
+    seq = ds.split(split)
+    rows = np.flatnonzero(np.isin(ds.drive.ids, seq.ids))
+    db_rows = database_rows(ds, split, aerial_variant, database)
     ranks = ranks_of_true_pairs(
-        descriptors.ground[rows], descriptors.aerial[db_rows], np.arange(len(rows))
+        descriptors.ground[rows],
+        descriptors.aerial[db_rows],
+        true_pairs(ds, split, aerial_variant, database),
     )
-    n = len(rows)
-    percents, curve = recall_curve(ranks, n)
+    n_db = len(db_rows)
+    percents, curve = recall_curve(ranks, n_db)
     out = {
         "split": split,
-        "n_queries": int(n),
-        "n_aerial": int(n),
-        "recall_top1pct": recall_at(ranks, n, 1.0),
-        "recall_top10pct": recall_at(ranks, n, 10.0),
+        "database": database,
+        "n_queries": len(rows),
+        "n_aerial": int(n_db),
+        "recall_top1pct": recall_at(ranks, n_db, 1.0),
+        "recall_top10pct": recall_at(ranks, n_db, 10.0),
         "curve": {
             "percent": percents.round(2).tolist(),
             "recall": curve.round(4).tolist(),
@@ -88,10 +90,10 @@ def split_recall(
     if far_from is not None and len(far_from):
         from scipy.spatial import cKDTree
 
-        far = cKDTree(far_from).query(drive.xy[rows])[0] > far_metres
+        far = cKDTree(far_from).query(seq.xy)[0] > far_metres
         out[f"beyond_{int(far_metres)}m"] = {
             "n_queries": int(far.sum()),
-            "recall_top1pct": recall_at(ranks[far], n, 1.0) if far.any() else None,
-            "recall_top10pct": recall_at(ranks[far], n, 10.0) if far.any() else None,
+            "recall_top1pct": recall_at(ranks[far], n_db, 1.0) if far.any() else None,
+            "recall_top10pct": recall_at(ranks[far], n_db, 10.0) if far.any() else None,
         }
     return out

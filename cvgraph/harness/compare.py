@@ -20,7 +20,7 @@ from ..data.registry import resolve
 from ..errors import CvgraphError
 from .files import write_errors_csv, write_json, write_metrics_csv, write_tum
 from .metrics import METRIC_KEYS, step_errors, track_metrics
-from .scenario import drive_map, evaluate, realisations, split_evidence
+from .scenario import evaluate, realisations
 
 logger = logging.getLogger("cvgraph")
 
@@ -96,21 +96,19 @@ def run_comparison(
         )
     ds = resolved.load()
     desc = _descriptors(resolved, ds, cfg, descriptors, progress)
-    amap = drive_map(ds, resolved.aerial_variant, desc)
 
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     (tmp / "trajectories").mkdir(parents=True)
     try:
-        result = _compare(
-            cfg, ds, resolved, desc, amap, methods, runs, start, tmp, progress
-        )
+        result = _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress)
         result["descriptors"] = desc.model
         result["dataset"] = {
             "name": dataset,
             "path": str(ds.root),
             "ground_variant": resolved.ground_variant,
             "aerial_variant": resolved.aerial_variant,
+            "database": cfg.evidence.database,
         }
         meta = ds.manifest.get("map")
         if meta and (ds.root / meta["file"]).is_file():
@@ -129,10 +127,10 @@ def run_comparison(
     return result
 
 
-def _compare(
-    cfg, ds, resolved, desc, amap, methods, runs, start, tmp, progress
-) -> dict:
-    records, per_run_all, blocks = [], [], []
+def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> dict:
+    from ..evidence.report import evidence_report, split_inputs
+
+    records, per_run_all, blocks, quality = [], [], [], {}
     started = datetime.now(UTC).isoformat(timespec="seconds")
     bar = tqdm(
         total=len(resolved.splits) * len(methods) * runs,
@@ -141,7 +139,10 @@ def _compare(
         leave=False,
     )
     for split in resolved.splits:
-        seq, evidence = split_evidence(ds, split, desc, amap, cfg)
+        inputs = split_inputs(ds, split, resolved.aerial_variant, desc, cfg.evidence)
+        seq, evidence, amap = inputs.seq, inputs.evidence, inputs.aerial_map
+        report = evidence_report(ds, split, resolved.aerial_variant, desc, inputs, cfg)
+        quality[split] = report.summary()
         truth, yaw, t = seq.xy, seq.yaw, seq.t
         runs_ = realisations(seq, evidence, amap, cfg, runs, start)
         write_tum(tmp / "trajectories" / f"{split}_ground_truth.tum", t, truth, yaw)
@@ -189,6 +190,7 @@ def _compare(
         "splits": list(resolved.splits),
         "methods": list(methods),
         "start": start,
+        "evidence": quality,
         "metrics": records,
         "per_run": per_run_all,
     }

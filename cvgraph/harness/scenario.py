@@ -1,5 +1,6 @@
 """The pieces of one evaluation, shared by ``cvgraph compare`` and the sweeps:
-the drive's aerial map, a split's evidence, its runs, one estimator's track."""
+a split's runs and one estimator's track (its aerial map and evidence come from
+``cvgraph.evidence.report.split_inputs``)."""
 
 from __future__ import annotations
 
@@ -10,23 +11,8 @@ import numpy as np
 import cvgraph_pf as pf
 
 from ..errors import CvgraphError
-from ..evidence.steps import DriveEvidence
 from . import methods as registry
 from .runs import Run, Track, draw_runs, run_estimator
-
-
-def drive_map(ds, aerial_variant: str, desc) -> pf.AerialMap:
-    """The aerial images paired with the drive, with their descriptors."""
-    aerial = ds.aerial(aerial_variant)
-    rows = aerial.positions(ds.drive.aerial_id)
-    return pf.AerialMap(aerial.xy[rows], desc.aerial[rows])
-
-
-def split_evidence(ds, split: str, desc, amap: pf.AerialMap, cfg):
-    """A split's poses and the evidence of its queries (searched once)."""
-    seq = ds.split(split)
-    queries = desc.ground[np.isin(ds.drive.ids, seq.ids)]
-    return seq, DriveEvidence(amap, queries, cfg.evidence.k_max, cfg.evidence.index)
 
 
 def realisations(

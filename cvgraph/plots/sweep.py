@@ -64,7 +64,7 @@ def _against(rows: list[dict], axis: str, folder: Path) -> list[Path]:
         return []
     xs = sorted({float(r[axis]) for r in study})
     fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
-    groups = _by(study, axis)
+    groups = _by([r for r in study if r["split"] == "test"], axis)
     rec1 = [_mean(groups[(str(_fmt(x, study, axis)),)], "recall_top1pct") for x in xs]
     rec10 = [_mean(groups[(str(_fmt(x, study, axis)),)], "recall_top10pct") for x in xs]
     axes[0].plot(xs, rec1, "o-", label="recall@top-1 %")

@@ -14,10 +14,11 @@ import json
 import os
 from pathlib import Path
 
-import numpy as np
-
 # Settings that decide the descriptors; everything else only changes the runs.
 DESCRIPTOR_PREFIXES = ("dataset.", "synthcity.", "train.")
+# Bumped when a result's meaning changes for the same settings and weights
+# (2: the test drive against the test split's aerial images, fix accuracy).
+RESULT_FORMAT = 2
 
 
 def descriptor_sets(sets: list[str]) -> list[str]:
@@ -32,23 +33,15 @@ def _config(sets: list[str], data_root: str, threads: int):
 
 
 def prepare(sets: list[str], data_root: str, threads: int) -> dict:
-    """Dataset variant, trained model and descriptors for these settings, and
-    the model's retrieval recall on the test split."""
+    """Dataset variant, trained model and descriptors for these settings; the
+    weights' hash names the network in the results."""
     from ..data.registry import resolve
     from ..descriptors.pipeline import ensure_descriptors
-    from ..evidence.recall import split_recall
 
     cfg = _config(sets, data_root, threads)
     resolved = resolve("synthcity", cfg)
-    ds = resolved.load()
-    desc = ensure_descriptors(resolved, ds, cfg.train, progress=False)
-    train_xy = np.vstack([ds.split("train").xy] + ([ds.extra.xy] if ds.extra else []))
-    rec = split_recall(ds, "test", resolved.aerial_variant, desc, far_from=train_xy)
-    return {
-        "weights": desc.model.get("weights", ""),
-        "recall_top1pct": rec["recall_top1pct"],
-        "recall_top10pct": rec["recall_top10pct"],
-    }
+    desc = ensure_descriptors(resolved, resolved.load(), cfg.train, progress=False)
+    return {"weights": desc.model.get("weights", "")}
 
 
 @functools.lru_cache(maxsize=8)
@@ -57,32 +50,30 @@ def _split_inputs(
     data_root: str,
     threads: int,
     split: str,
-    k_max: int,
-    index: str,
+    evidence: tuple[tuple[str, object], ...],
 ):
-    """A split's poses, evidence and aerial map, kept per worker process: every
-    job of a network reuses them instead of reloading the dataset and its
-    descriptors and searching again (the evidence itself is read-only)."""
-    from types import SimpleNamespace
-
+    """A split's poses, aerial map, evidence and the evidence's quality, kept
+    per worker process: every job of a network reuses them instead of
+    reloading the dataset and its descriptors and searching again (the evidence
+    itself is read-only). ``evidence`` holds the cell's settings that decide
+    them (``evidence.*``, ``ppf.k``, ``ppf.bandwidth``)."""
     from ..data.registry import resolve
     from ..descriptors.pipeline import ensure_descriptors
-    from ..harness.scenario import drive_map, split_evidence
+    from ..evidence.report import evidence_report, split_inputs
 
-    cfg = _config(list(dsets), data_root, threads)
+    cfg = _config([*dsets, *(f"{k}={v}" for k, v in evidence)], data_root, threads)
     resolved = resolve("synthcity", cfg)
     ds = resolved.load()
     desc = ensure_descriptors(resolved, ds, cfg.train, progress=False)
-    amap = drive_map(ds, resolved.aerial_variant, desc)
-    evidence_cfg = SimpleNamespace(evidence=SimpleNamespace(k_max=k_max, index=index))
-    seq, evidence = split_evidence(ds, split, desc, amap, evidence_cfg)
-    return seq, evidence, amap
+    inputs = split_inputs(ds, split, resolved.aerial_variant, desc, cfg.evidence)
+    report = evidence_report(ds, split, resolved.aerial_variant, desc, inputs, cfg)
+    return inputs, report.summary()
 
 
 def result_key(
     sets: list[str], method: str, run: int, splits: list[str], weights: str
 ) -> str:
-    blob = json.dumps([sorted(sets), method, run, list(splits), weights])
+    blob = json.dumps([RESULT_FORMAT, sorted(sets), method, run, list(splits), weights])
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -112,14 +103,20 @@ def run_cell(
     cfg = _config(sets, data_root, threads)
     rows = []
     for split in splits:
-        seq, evidence, amap = _split_inputs(
+        inputs, quality = _split_inputs(
             tuple(descriptor_sets(sets)),
             data_root,
             threads,
             split,
-            cfg.evidence.k_max,
-            cfg.evidence.index,
+            (
+                ("evidence.database", cfg.evidence.database),
+                ("evidence.k_max", cfg.evidence.k_max),
+                ("evidence.index", cfg.evidence.index),
+                ("ppf.k", cfg.ppf.k),
+                ("ppf.bandwidth", cfg.ppf.bandwidth),
+            ),
         )
+        seq, evidence, amap = inputs.seq, inputs.evidence, inputs.aerial_map
         realisation = realisations(
             seq, evidence, amap, cfg, run + 1, cfg.start.mode, only=run
         )[0]
@@ -135,8 +132,8 @@ def run_cell(
                 "nees_low": lo,
                 "nees_high": hi,
                 "model": prep["weights"],
-                "recall_top1pct": prep["recall_top1pct"],
-                "recall_top10pct": prep["recall_top10pct"],
+                # The row's split against the cell's database (recall, fixes).
+                **quality,
             }
         )
     out.parent.mkdir(parents=True, exist_ok=True)

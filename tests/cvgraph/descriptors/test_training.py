@@ -12,6 +12,7 @@ from cvgraph.data.synthcity.make import ensure_synthcity
 from cvgraph.descriptors import train as train_mod
 from cvgraph.descriptors.pairs import Pairs, load_pairs, training_pairs
 from cvgraph.descriptors.train import embed, load_model, train
+from cvgraph.errors import CvgraphError
 from cvgraph.evidence.recall import ranks_of_true_pairs, recall_at
 
 
@@ -82,6 +83,35 @@ def test_an_interrupted_training_resumes_where_it_stopped(tmp_path, monkeypatch)
     wa = load_file(str(tmp_path / "whole" / "model.safetensors"))
     wb = load_file(str(tmp_path / "cut" / "model.safetensors"))
     assert all(torch.allclose(wa[k], wb[k]) for k in wa)
+
+
+def test_a_training_out_of_time_saves_no_model_and_resumes_to_the_same_one(
+    tmp_path,
+):
+    pairs = _toy_pairs(seed=3)
+    train(pairs, None, _cfg(epochs=3), tmp_path / "whole", progress=False)
+    # A zero budget runs out after every epoch: each call trains one more.
+    cut = _cfg(epochs=3, time_budget_s=0.0)
+    for done in (1, 2):
+        with pytest.raises(CvgraphError, match=f"after epoch {done} of 3"):
+            train(pairs, None, cut, tmp_path / "cut", progress=False)
+        assert not (tmp_path / "cut" / "model.json").exists()
+        assert not (tmp_path / "cut" / "model.safetensors").exists()
+        assert (tmp_path / "cut" / "checkpoint.pt").exists()
+    meta = train(pairs, None, cut, tmp_path / "cut", progress=False)
+    assert [h["epoch"] for h in meta["history"]] == [1, 2, 3]
+    wa = load_file(str(tmp_path / "whole" / "model.safetensors"))
+    wb = load_file(str(tmp_path / "cut" / "model.safetensors"))
+    assert all(torch.allclose(wa[k], wb[k]) for k in wa)
+
+
+def test_the_time_budget_is_not_part_of_a_models_identity():
+    assert train_mod.run_hash(_cfg(time_budget_s=1.0), "d") == train_mod.run_hash(
+        _cfg(time_budget_s=None), "d"
+    )
+    assert train_mod.run_hash(_cfg(epochs=3), "d") != train_mod.run_hash(
+        _cfg(epochs=4), "d"
+    )
 
 
 def test_training_on_a_tiny_city_beats_chance(tmp_path):
