@@ -87,6 +87,9 @@ class SynthCityConfig:
     """The built-in synthetic city (docs/dataset-format.md, cvgraph/data/synthcity)."""
 
     seed: int = 0
+    # varied: districts on a warped street network, continuous materials;
+    # grid: a regular grid, twelve materials (the hard, repetitive regime)
+    style: str = "varied"
     size_m: float = 1100.0  # the city is size_m × size_m (≈ 1555 m diagonal)
     drive_poses: int = 2546  # the paper's complete trajectory ...
     test_poses: int = 867  # ... of which one continuous stretch is the test drive
@@ -200,6 +203,7 @@ _CHOICES = {
     "start.mode": ("known", "unknown"),
     "ppf.sigma_o_is": ("variance", "std"),
     "synthcity.split": ("paper", "interleaved"),
+    "synthcity.style": ("varied", "grid"),
     "train.preset": ("cpu", "paper", "tiny"),
     "evidence.index": ("flat-l2", "flat-ip", "hnsw", "ivf"),
     "evidence.database": ("split", "drive", "drive+extra"),

@@ -8,8 +8,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .streets import Layout, StreetGraph
+
 # Surface kinds.
-ROAD, SIDEWALK, BUILDING, TREE, GRASS, PARKING, MARKING = range(7)
+ROAD, SIDEWALK, BUILDING, TREE, GRASS, PARKING, MARKING, WATER, PLAZA = range(9)
+WINDOW_RGB = np.array([40, 55, 75], np.float32)  # the grid style's one window glass
 
 FACADES = np.array(
     [
@@ -42,21 +45,6 @@ ROOFS = np.array(
 
 
 @dataclass(frozen=True, eq=False)
-class Street:
-    """A wobbly straight street: ``x = base + amp·sin(2π·y/wave + phase)`` for an
-    x-street (constant x), the same with x and y swapped for a y-street."""
-
-    base: float
-    amp: float
-    wave: float
-    phase: float
-    width: float
-
-    def at(self, along: np.ndarray) -> np.ndarray:
-        return self.base + self.amp * np.sin(2 * np.pi * along / self.wave + self.phase)
-
-
-@dataclass(frozen=True, eq=False)
 class City:
     """The maps, indexed ``[iy, ix]`` with ``x = ix + 0.5``, ``y = iy + 0.5`` metres."""
 
@@ -69,46 +57,66 @@ class City:
     facade: np.ndarray  # (B, 3) float32 facade colour
     floor_h: np.ndarray  # (B,) floor height m
     win_pitch: np.ndarray  # (B,) window spacing m
-    x_streets: list[Street]
-    y_streets: list[Street]
-    removed: set  # removed segments: ("x", i, j) between y-streets j, j+1; ("y", j, i)
+    streets: StreetGraph
+    # Per building, beyond the grid style's one look: window glass RGB (B, 3),
+    # window (width, height) as shares of its pitch and floor (B, 2), and a
+    # ground-floor shop front RGB (B, 3), negative where there is none.
+    win_colour: np.ndarray | None = None
+    win_size: np.ndarray | None = None
+    shopfront: np.ndarray | None = None
 
-
-def _streets(rng: np.random.Generator, size: float) -> list[Street]:
-    out, pos = [], rng.uniform(25, 45)
-    while pos < size - 25:
-        out.append(
-            Street(
-                pos,
-                rng.uniform(0, 4),
-                rng.uniform(300, 900),
-                rng.uniform(0, 2 * np.pi),
-                rng.uniform(10, 16),
+    def __post_init__(self) -> None:
+        b = len(self.facade)
+        if self.win_colour is None:
+            object.__setattr__(self, "win_colour", np.tile(WINDOW_RGB, (b, 1)))
+        if self.win_size is None:
+            object.__setattr__(
+                self, "win_size", np.tile(np.float32([0.5, 0.45]), (b, 1))
             )
-        )
-        pos += rng.uniform(70, 140)
-    return out
+        if self.shopfront is None:
+            object.__setattr__(self, "shopfront", np.full((b, 3), -1.0, np.float32))
 
 
-def _removed_segments(rng, nx, ny) -> set:
-    removed = set()
-    for i in range(1, nx - 1):
-        for j in range(ny - 1):
-            if rng.random() < 0.08:
-                removed.add(("x", i, j))
-    for j in range(1, ny - 1):
-        for i in range(nx - 1):
-            if rng.random() < 0.08:
-                removed.add(("y", j, i))
-    return removed
+def build_city(
+    layout: Layout, size_m: float, rng: np.random.Generator, roof_matches: float
+) -> City:
+    """The city's maps around its street ``layout`` (``streets.street_layout``);
+    the same ``rng`` state gives the same city."""
+    if layout.grid is None:
+        from .varied import build_varied_city
+
+        return build_varied_city(layout.graph, size_m, rng, roof_matches)
+    return build_grid_city(layout, size_m, rng, roof_matches)
 
 
-def build_city(size_m: float, rng: np.random.Generator, roof_matches: float) -> City:
-    """Generate the city; the same ``rng`` state gives the same city."""
+def cast_shadows(colour: np.ndarray, height: np.ndarray) -> np.ndarray:
+    """``colour`` darkened where the sun (south-east, 50° up) is hidden."""
+    n = height.shape[0]
+    shade = np.ones(height.shape, dtype=np.float32)
+    tan_sun = np.tan(np.radians(50))
+    for d in range(1, 90):
+        dy, dx = round(d * 0.7), round(-d * 0.7)
+        src = np.zeros_like(height)
+        src[dy:, : n + dx] = height[: n - dy, -dx:]
+        shade[src - d * tan_sun > height + 0.5] = 0.6
+    return np.clip(colour * shade[..., None], 0, 255).astype(np.uint8)
+
+
+def facade_normals(building: np.ndarray) -> np.ndarray:
+    """The facade normal angle (rad) on building cells: inside to outside."""
+    solid = cv2.GaussianBlur((building >= 0).astype(np.float32), (0, 0), 1.5)
+    gy, gx = np.gradient(solid)
+    return np.arctan2(-gy, -gx).astype(np.float32)
+
+
+def build_grid_city(
+    layout: Layout, size_m: float, rng: np.random.Generator, roof_matches: float
+) -> City:
+    """The grid style: wobbly streets on a grid, lots in rows, twelve facade
+    materials; the hard regime, where many places look alike."""
     n = round(size_m)
     coords = np.arange(n, dtype=np.float64) + 0.5
-    xs, ys = _streets(rng, n), _streets(rng, n)
-    removed = _removed_segments(rng, len(xs), len(ys))
+    xs, ys, removed = layout.grid
     # Street centre positions per row (x-streets) and per column (y-streets).
     xpos = np.stack([s.at(coords) for s in xs], axis=1)  # (n rows, nx)
     ypos = np.stack([s.at(coords) for s in ys], axis=1)  # (n cols, ny)
@@ -266,20 +274,8 @@ def build_city(size_m: float, rng: np.random.Generator, roof_matches: float) -> 
     colour *= (1 + 0.06 * noise)[..., None]
     park_lines = (kind == PARKING) & ((X % 3.0) < 0.6)
     colour[park_lines] = (200, 200, 200)
-    # Cast shadows: sun from the south-east, 50° above the horizon.
-    shade = np.ones((n, n), dtype=np.float32)
-    tan_sun = np.tan(np.radians(50))
-    for d in range(1, 90):
-        dy, dx = round(d * 0.7), round(-d * 0.7)
-        src = np.zeros_like(height)
-        src[dy:, : n + dx] = height[: n - dy, -dx:]
-        shade[src - d * tan_sun > height + 0.5] = 0.6
-    colour = np.clip(colour * shade[..., None], 0, 255).astype(np.uint8)
-
-    # Facade normal: the direction from the building's inside to the outside.
-    solid = cv2.GaussianBlur((building >= 0).astype(np.float32), (0, 0), 1.5)
-    gy, gx = np.gradient(solid)
-    normal = np.arctan2(-gy, -gx).astype(np.float32)
+    colour = cast_shadows(colour, height)
+    normal = facade_normals(building)
 
     return City(
         n,
@@ -291,7 +287,5 @@ def build_city(size_m: float, rng: np.random.Generator, roof_matches: float) -> 
         np.array(facade_list, np.float32).reshape(-1, 3),
         np.array(floor_list, np.float32),
         np.array(pitch_list, np.float32),
-        xs,
-        ys,
-        removed,
+        layout.graph,
     )

@@ -4,7 +4,6 @@ training-only poses away from the test drive."""
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,7 +11,7 @@ from scipy.ndimage import uniform_filter1d
 from scipy.spatial import cKDTree
 
 from ...errors import CvgraphError
-from .city import City
+from .streets import StreetGraph
 
 
 @dataclass(frozen=True, eq=False)
@@ -24,84 +23,69 @@ class Poses:
     yaw: np.ndarray
 
 
-def _nodes(city: City) -> np.ndarray:
-    """Intersection positions ``(nx, ny, 2)`` of the wobbly streets."""
-    nx, ny = len(city.x_streets), len(city.y_streets)
-    out = np.zeros((nx, ny, 2))
-    for i, sx in enumerate(city.x_streets):
-        for j, sy in enumerate(city.y_streets):
-            x, y = sx.base, sy.base
-            for _ in range(8):
-                x, y = float(sx.at(np.array(y))), float(sy.at(np.array(x)))
-            out[i, j] = x, y
-    return out
+@dataclass(frozen=True, eq=False)
+class Walk:
+    """A walk on the street graph: ``nodes`` visited and the ``edges`` between
+    consecutive ones."""
+
+    nodes: list[int]
+    edges: list[int]
+
+    def reversed(self) -> Walk:
+        return Walk(self.nodes[::-1], self.edges[::-1])
 
 
-def _edges(city: City) -> dict[frozenset, tuple[str, int, int]]:
-    nx, ny = len(city.x_streets), len(city.y_streets)
-    edges = {}
-    for i in range(nx):
-        for j in range(ny - 1):
-            if ("x", i, j) not in city.removed:
-                edges[frozenset({(i, j), (i, j + 1)})] = ("x", i, j)
-    for j in range(ny):
-        for i in range(nx - 1):
-            if ("y", j, i) not in city.removed:
-                edges[frozenset({(i, j), (i + 1, j)})] = ("y", j, i)
-    return edges
+class Stuck(Exception):
+    """A walk reached a node it cannot leave (every street there is banned)."""
 
 
-def _neighbours(edges, node):
-    i, j = node
-    for n in ((i + 1, j), (i - 1, j), (i, j + 1), (i, j - 1)):
-        if frozenset({node, n}) in edges:
-            yield n
+def _turn(a: float, b: float) -> float:
+    return abs((a - b + np.pi) % (2 * np.pi) - np.pi)
 
 
-def _walk(edges, start, length_m, nodes, rng, banned=frozenset(), prev=None):
-    """A walk from ``start`` of at least ``length_m`` metres that prefers unused
-    edges and going straight, never using ``banned`` edges."""
-    path, used, total = [start], set(), 0.0
-    node = start
+def _walk(
+    g: StreetGraph,
+    start: int,
+    length_m: float,
+    rng: np.random.Generator,
+    banned: frozenset = frozenset(),
+) -> Walk:
+    """A walk from ``start`` of at least ``length_m`` metres that prefers
+    streets not yet driven and going straight on, never using ``banned``."""
+    nodes, edges, used = [start], [], set()
+    node, prev, heading, total = start, None, None, 0.0
     while total < length_m:
-        options = [
-            n for n in _neighbours(edges, node) if frozenset({node, n}) not in banned
-        ]
+        options = [(n, e) for n, e in g.neighbours(node) if e not in banned]
         if not options:
-            raise CvgraphError("synthcity: the street graph is too small for the drive")
-        fresh = [n for n in options if frozenset({node, n}) not in used and n != prev]
-        pool = fresh or [n for n in options if n != prev] or options
-        if prev is not None:
-            straight = (2 * node[0] - prev[0], 2 * node[1] - prev[1])
-            if straight in pool and rng.random() < 0.5:
-                pool = [straight]
-        nxt = pool[rng.integers(len(pool))]
-        used.add(frozenset({node, nxt}))
-        total += float(np.linalg.norm(nodes[nxt] - nodes[node]))
+            raise Stuck
+        fresh = [o for o in options if o[1] not in used and o[0] != prev]
+        pool = fresh or [o for o in options if o[0] != prev] or options
+        if heading is not None:
+            turns = [_turn(g.heading(e, node), heading) for _, e in pool]
+            best = int(np.argmin(turns))
+            if turns[best] < np.radians(35) and rng.random() < 0.5:
+                pool = [pool[best]]
+        nxt, e = pool[rng.integers(len(pool))]
+        used.add(e)
+        total += g.length(e)
+        heading = g.heading(e, node, at_end=True)
         prev, node = node, nxt
-        path.append(node)
-    return path, used
+        nodes.append(node)
+        edges.append(e)
+    return Walk(nodes, edges)
 
 
 def _polyline(
-    city: City, nodes: np.ndarray, path: list, lane: float = 3.0
+    g: StreetGraph, walk: Walk, lane: float = 3.0
 ) -> tuple[np.ndarray, list[int]]:
-    """Dense (1 m) points along a node path on the right-hand lane, corners
-    rounded, and the index in it of each node of the path."""
+    """Dense (1 m) points along a walk on the right-hand lane, corners
+    rounded, and the index in it of each node of the walk."""
     pts, starts = [], [0]
-    for a, b in itertools.pairwise(path):
-        pa, pb = nodes[a], nodes[b]
-        n = max(int(np.linalg.norm(pb - pa)), 2)
-        s = np.linspace(0, 1, n, endpoint=False)
-        if a[0] == b[0]:  # along x-street a[0]: x follows the wobble of y
-            y = pa[1] + s * (pb[1] - pa[1])
-            seg = np.c_[city.x_streets[a[0]].at(y), y]
-        else:
-            x = pa[0] + s * (pb[0] - pa[0])
-            seg = np.c_[x, city.y_streets[a[1]].at(x)]
+    for node, e in zip(walk.nodes, walk.edges, strict=False):
+        seg = g.line(e, node)[:-1]
         pts.append(seg)
         starts.append(starts[-1] + len(seg))
-    pts.append(nodes[path[-1]][None])
+    pts.append(g.nodes[walk.nodes[-1]][None])
     line = np.vstack(pts)
     line = uniform_filter1d(line, size=25, axis=0, mode="nearest")  # rounded corners
     tangent = np.gradient(line, axis=0)
@@ -127,7 +111,7 @@ def _sample(line: np.ndarray, n: int, rate: float, rng: np.random.Generator) -> 
         pos.append(pos[-1] + float(np.interp(pos[-1], s, speed)) / rate)
     pos = np.array(pos)
     if pos[-1] > s[-1]:
-        raise CvgraphError("synthcity: route too short for the requested poses")
+        raise Stuck  # the route is too short for the poses
     xy = np.c_[np.interp(pos, s, line[:, 0]), np.interp(pos, s, line[:, 1])]
     yaw = np.interp(pos, s, heading)
     return Poses(np.arange(n) / rate, xy, (yaw + np.pi) % (2 * np.pi) - np.pi)
@@ -142,76 +126,96 @@ class Drive:
     extra: Poses
 
 
-def make_drive(city: City, cfg, rng: np.random.Generator) -> Drive:
+def make_drive(g: StreetGraph, cfg, rng: np.random.Generator) -> Drive:
     """The paper's protocol: ``drive_poses`` poses, the last ``test_poses`` of them
-    a test stretch on streets the first part never drives."""
-    nodes = _nodes(city)
-    edges = _edges(city)
+    a test stretch on streets the first part never drives.
+
+    The test walk leaves a junction and the training walk leaves it the other
+    way on streets the test walk does not use. Where a junction cannot hold
+    both (the training walk is shut in, or keeps driving the same few
+    streets), another junction is tried; the drive that drives the most
+    distinct street is kept, so every city yields a drive."""
     n_test, n_all = cfg.test_poses, cfg.drive_poses
     n_train = n_all - n_test
     if n_train < 1 or n_test < 1:
         raise CvgraphError("synthcity: need 0 < test_poses < drive_poses")
-    metres = 2.6 * 12.0 / cfg.image_rate  # generous: poses are at most 2.4 m apart
-    nx, ny = nodes.shape[:2]
-    if nx < 3 or ny < 3:
+    candidates = [n for n in g.interior_nodes(60.0) if len(g.neighbours(n)) >= 3]
+    if not candidates:
+        candidates = [n for n in range(len(g.nodes)) if len(g.neighbours(n)) >= 2]
+    if not candidates:
         raise CvgraphError(
-            f"synthcity: a {cfg.size_m:.0f} m city has too few streets ({nx}×{ny}); "
+            f"synthcity: a {cfg.size_m:.0f} m city has too few streets; "
             "use size_m ≥ 400"
         )
-    junction = (int(rng.integers(1, nx - 1)), int(rng.integers(1, ny - 1)))
-    test_path, test_edges = _walk(
-        edges, junction, n_test * metres / 2.4 * 1.1, nodes, rng
-    )
-    train_path, _ = _walk(
-        edges,
-        junction,
-        n_train * metres / 2.4 * 1.1,
-        nodes,
-        rng,
-        banned=frozenset(test_edges),
-    )
-    line, starts = _polyline(city, nodes, train_path[::-1] + test_path[1:])
-    at = starts[len(train_path) - 1]  # the junction
-    # Sample the test stretch forwards from the junction and the training part
-    # backwards from it, so the two meet there on one smooth line.
-    test = _sample(line[at:], n_test + 1, cfg.image_rate, rng)
-    back = _sample(line[: at + 1][::-1], n_train + 1, cfg.image_rate, rng)
-    xy = np.vstack([back.xy[:0:-1], test.xy[:-1]])
-    yaw = np.r_[(back.yaw[:0:-1] + np.pi), test.yaw[:-1]]
-    yaw = (yaw + np.pi) % (2 * np.pi) - np.pi
-    route = Poses(np.arange(n_all) / cfg.image_rate, xy, yaw)
+    best = None
+    for attempt in range(41):
+        # The last attempt, if nothing held, lets the training walk share streets.
+        share = attempt == 40 and best is None
+        junction = int(candidates[rng.integers(len(candidates))])
+        try:
+            found = _route(g, junction, n_train, n_test, cfg.image_rate, rng, share)
+        except Stuck:
+            continue
+        if best is None or found[2] > best[2]:
+            best = found
+        if found[2] > 0.8:
+            break
+    if best is None:
+        raise CvgraphError("synthcity: the streets cannot hold a drive (too few?)")
+    route, test_walk, _ = best
     if cfg.split == "paper":
         split = np.array(["train"] * n_train + ["test"] * n_test)
     else:
         block = np.arange(n_all) // cfg.interleave_block
         split = np.where(block % 3 == 2, "test", "train")
-    extra = _extra(
-        city,
-        nodes,
-        edges,
-        route.xy[split == "test"],
-        cfg,
-        rng,
-        frozenset(test_edges) if cfg.split == "paper" else frozenset(),
-    )
+    banned = frozenset(test_walk.edges) if cfg.split == "paper" else frozenset()
+    extra = _extra(g, route.xy[split == "test"], cfg, rng, banned)
     return Drive(route, split, extra)
 
 
-def _extra(city, nodes, edges, test_xy, cfg, rng, banned) -> Poses:
+def _route(g, junction, n_train, n_test, rate, rng, share=False):
+    """The drive through ``junction``: ``(poses, test walk, share of its street
+    length driven once)``; raises ``Stuck`` where the junction cannot hold it."""
+    metres = 2.6 * 12.0 / rate  # generous: poses are at most 2.4 m apart
+    test_walk = _walk(g, junction, n_test * metres / 2.4 * 1.1, rng)
+    banned = frozenset() if share else frozenset(test_walk.edges)
+    train_walk = _walk(g, junction, n_train * metres / 2.4 * 1.1, rng, banned)
+    edges = train_walk.edges + test_walk.edges
+    distinct = sum(g.length(e) for e in set(edges))
+    walk = Walk(
+        train_walk.reversed().nodes + test_walk.nodes[1:],
+        train_walk.reversed().edges + test_walk.edges,
+    )
+    line, starts = _polyline(g, walk)
+    at = starts[len(train_walk.nodes) - 1]  # the junction
+    # Sample the test stretch forwards from the junction and the training part
+    # backwards from it, so the two meet there on one smooth line.
+    test = _sample(line[at:], n_test + 1, rate, rng)
+    back = _sample(line[: at + 1][::-1], n_train + 1, rate, rng)
+    xy = np.vstack([back.xy[:0:-1], test.xy[:-1]])
+    yaw = np.r_[(back.yaw[:0:-1] + np.pi), test.yaw[:-1]]
+    yaw = (yaw + np.pi) % (2 * np.pi) - np.pi
+    route = Poses(np.arange(len(xy)) / rate, xy, yaw)
+    return route, test_walk, distinct / sum(g.length(e) for e in edges)
+
+
+def _extra(g: StreetGraph, test_xy, cfg, rng, banned) -> Poses:
+    """``extra_poses`` training-only poses on walks that avoid the test
+    streets, each at least ``extra_min_distance`` from every test pose."""
     if cfg.extra_poses == 0:
         return Poses(np.zeros(0), np.zeros((0, 2)), np.zeros(0))
     tree = cKDTree(test_xy)
     xs, yaws = [], []
     have, tries = 0, 0
-    nx, ny = nodes.shape[:2]
-    while have < cfg.extra_poses and tries < 200:
+    starts = [n for n in range(len(g.nodes)) if g.neighbours(n)]
+    while have < cfg.extra_poses and tries < 400:
         tries += 1
-        start = (int(rng.integers(nx)), int(rng.integers(ny)))
+        start = starts[rng.integers(len(starts))]
         try:
-            path, _ = _walk(edges, start, 1500.0, nodes, rng, banned=banned)
-        except CvgraphError:
+            walk = _walk(g, start, 1500.0, rng, banned=banned)
+        except Stuck:
             continue
-        line, _ = _polyline(city, nodes, path)
+        line, _ = _polyline(g, walk)
         length = float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
         poses = _sample(line, int(length / 2.5), cfg.image_rate, rng)
         far = tree.query(poses.xy)[0] >= cfg.extra_min_distance
@@ -219,7 +223,11 @@ def _extra(city, nodes, edges, test_xy, cfg, rng, banned) -> Poses:
         yaws.append(poses.yaw[far])
         have += int(far.sum())
     if have < cfg.extra_poses:
-        raise CvgraphError("synthcity: could not place the extra training poses")
+        raise CvgraphError(
+            f"synthcity: only {have} of {cfg.extra_poses} extra training poses fit "
+            f"at least {cfg.extra_min_distance:.0f} m from the test drive; lower "
+            "synthcity.extra_poses or synthcity.extra_min_distance"
+        )
     xy = np.vstack(xs)[: cfg.extra_poses]
     yaw = np.concatenate(yaws)[: cfg.extra_poses]
     return Poses(np.arange(len(xy)) / cfg.image_rate, xy, yaw)

@@ -29,9 +29,10 @@ from .city import build_city
 from .drive import make_drive
 from .motion import IMU_NOTE, kinematics
 from .render import AerialCamera, GroundCamera, extruded_map, prefiltered
+from .streets import street_layout
 
 logger = logging.getLogger("cvgraph")
-GENERATOR = "cvgraph synthcity 1"
+GENERATOR = "cvgraph synthcity 2"
 
 
 def ground_variant(fov: int) -> str:
@@ -60,11 +61,20 @@ def _locked(path: Path):
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
+def plan(cfg):
+    """The street layout and the drives of ``cfg``, without any map or image,
+    and the random streams of the later stages: each stage draws from its own
+    stream of the seed, so this part alone says whether a seed yields a drive."""
+    seeds = np.random.SeedSequence(cfg.seed).spawn(4)
+    streams = [np.random.default_rng(s) for s in seeds]
+    layout = street_layout(cfg.style, cfg.size_m, streams[0])
+    return layout, make_drive(layout.graph, cfg, streams[1]), streams[2:]
+
+
 def _world(cfg):
     """City, drive, geotags: the same for every variant of one configuration."""
-    rng = np.random.default_rng(cfg.seed)
-    city = build_city(cfg.size_m, rng, cfg.roof_matches_facade)
-    drive = make_drive(city, cfg, rng)
+    layout, drive, (city_rng, rng) = plan(cfg)
+    city = build_city(layout, cfg.size_m, city_rng, cfg.roof_matches_facade)
     poses_xy = np.vstack([drive.route.xy, drive.extra.xy])
     geotags = poses_xy + rng.normal(0, cfg.pairing_sigma, poses_xy.shape)
     return city, drive, geotags, rng

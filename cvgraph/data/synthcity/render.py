@@ -79,15 +79,7 @@ class GroundCamera:
             sx = px[bi, wi, hk][fac] * np.cos(tangent) + py[bi, wi, hk][fac] * np.sin(
                 tangent
             )
-            floor = np.mod(z_hit, city.floor_h[bid]) / city.floor_h[bid]
-            across = np.mod(sx, city.win_pitch[bid]) / city.win_pitch[bid]
-            window = (floor > 0.3) & (floor < 0.75) & (across > 0.25) & (across < 0.75)
-            window &= z_hit > 1.0
-            base = city.facade[bid] * light[:, None]
-            base[window] = (
-                base[window] * 0.35 + np.array([40, 55, 75], np.float32) * 0.65
-            )
-            colour[fac] = base
+            colour[fac] = facade_colour(city, bid, z_hit, sx, light[:, None])
         leaf = kind == TREE
         if leaf.any():
             colour[leaf] *= 0.8
@@ -98,6 +90,36 @@ class GroundCamera:
         colour = np.where(sky[..., None], sky_rgb, colour)
         # (B, W, R, 3) → (B, R, W, 3)
         return np.clip(colour.transpose(0, 2, 1, 3), 0, 255).astype(np.uint8)
+
+
+def facade_colour(
+    city: City,
+    bid: np.ndarray,
+    z: np.ndarray,
+    along: np.ndarray,
+    light,
+    lowest: float = 1.0,
+) -> np.ndarray:
+    """RGB of facade points of buildings ``bid`` at height ``z`` m and
+    ``along`` m across the facade: the material lit by ``light``, a window
+    grid (the building's glass and window size) above ``lowest`` m, and a
+    shop front on the ground floor where the building has one."""
+    floor_h = city.floor_h[bid]
+    floor = np.mod(z, floor_h) / floor_h
+    across = np.mod(along, city.win_pitch[bid]) / city.win_pitch[bid]
+    ww, wh = city.win_size[bid, 0], city.win_size[bid, 1]
+    window = (floor > 0.3) & (floor < 0.3 + wh)
+    window &= (across > 0.5 - ww / 2) & (across < 0.5 + ww / 2) & (z > lowest)
+    base = city.facade[bid] * light
+    base[window] = base[window] * 0.35 + city.win_colour[bid][window] * 0.65
+    shop = (city.shopfront[bid, 0] >= 0) & (z < floor_h)
+    if shop.any():
+        glass = shop & (across > 0.1) & (across < 0.9) & (floor > 0.15) & (floor < 0.8)
+        base[shop] = city.shopfront[bid][shop] * (
+            light if np.ndim(light) == 0 else light[shop]
+        )
+        base[glass] = base[glass] * 0.4 + city.win_colour[bid][glass] * 0.6
+    return base
 
 
 def extruded_map(
@@ -130,14 +152,8 @@ def extruded_map(
     facade = own & ~roof_level & (kind[src, cols] == BUILDING)
     bid = bld[src, cols][facade]
     z = (np.arange(n)[:, None] - src)[facade] / cot
-    floor = np.mod(z, city.floor_h[bid]) / city.floor_h[bid]
-    across = (
-        np.mod(cols.repeat(n, 0)[facade], city.win_pitch[bid]) / city.win_pitch[bid]
-    )
-    window = (floor > 0.3) & (floor < 0.75) & (across > 0.25) & (across < 0.75)
-    shade = city.facade[bid] * 0.85
-    shade[window] = shade[window] * 0.35 + np.array([40, 55, 75], np.float32) * 0.65
-    out[facade] = shade
+    along = cols.repeat(n, 0)[facade]
+    out[facade] = facade_colour(city, bid, z, along, np.float32(0.85), lowest=0.0)
     return np.rot90(out.astype(np.uint8), -k).copy()
 
 

@@ -1,3 +1,4 @@
+import dataclasses
 import hashlib
 
 import numpy as np
@@ -8,8 +9,8 @@ from testdata import TINY_CITY
 from cvgraph.config import SynthCityConfig
 from cvgraph.data import load_dataset
 from cvgraph.data.synthcity.city import BUILDING, MARKING, ROAD, build_city
-from cvgraph.data.synthcity.drive import make_drive
-from cvgraph.data.synthcity.make import ensure_synthcity
+from cvgraph.data.synthcity.make import ensure_synthcity, plan
+from cvgraph.errors import CvgraphError
 
 
 def _tree_hash(root):
@@ -71,13 +72,13 @@ def test_adding_a_variant_keeps_what_was_there(tiny_city):
     assert (tiny_city / "ground" / "fov120" / "000007.png").read_bytes() == before
 
 
-def test_the_papers_drive_protocol_on_the_default_city():
-    cfg = SynthCityConfig()
-    rng = np.random.default_rng(cfg.seed)
-    city = build_city(cfg.size_m, rng, cfg.roof_matches_facade)
+@pytest.mark.parametrize("style", ["varied", "grid"])
+def test_the_papers_drive_protocol_on_the_default_city(style):
+    cfg = dataclasses.replace(SynthCityConfig(), style=style)
+    layout, drive, (city_rng, _) = plan(cfg)
+    city = build_city(layout, cfg.size_m, city_rng, cfg.roof_matches_facade)
     assert 1500 < np.hypot(city.size, city.size) < 1600  # the paper's ≈ 1545 m
     assert 0.2 < (city.kind == BUILDING).mean() < 0.6
-    drive = make_drive(city, cfg, rng)
     route = drive.route
     assert len(route.t) == 2546
     assert (drive.split == "train").sum() == 1679 and (
@@ -99,12 +100,33 @@ def test_the_papers_drive_protocol_on_the_default_city():
     assert len(drive.extra.t) == cfg.extra_poses
 
 
+@pytest.mark.parametrize("style", ["varied", "grid"])
+def test_every_seed_yields_the_papers_drive(style):
+    # Generation only (streets and drives, no maps, no images), 60 seeds.
+    for seed in range(60):
+        cfg = dataclasses.replace(SynthCityConfig(), seed=seed, style=style)
+        _, drive, _ = plan(cfg)
+        assert len(drive.route.t) == cfg.drive_poses, seed
+        assert (drive.split == "test").sum() == cfg.test_poses, seed
+        assert len(drive.extra.t) == cfg.extra_poses, seed
+        step = np.linalg.norm(np.diff(drive.route.xy, axis=0), axis=1)
+        assert step.max() <= 3.0, seed
+        test = drive.route.xy[drive.split == "test"]
+        train = drive.route.xy[drive.split == "train"]
+        assert (cKDTree(train).query(test)[0] < 8.0).mean() < 0.15, seed
+
+
+def test_an_unknown_style_is_named_in_the_error():
+    cfg = dataclasses.replace(SynthCityConfig(), style="gothic")
+    with pytest.raises(CvgraphError, match=r"synthcity\.style"):
+        plan(cfg)
+
+
 def test_interleaved_split_alternates_two_train_one_test():
     cfg = SynthCityConfig(
         **{**TINY_CITY.__dict__, "split": "interleaved", "interleave_block": 20}
     )
-    rng = np.random.default_rng(0)
-    drive = make_drive(build_city(cfg.size_m, rng, 0.8), cfg, rng)
+    _, drive, _ = plan(cfg)
     blocks = drive.split.reshape(-1, 20)[:, 0].tolist()
     assert blocks[:6] == ["train", "train", "test"] * 2
     assert (drive.split.reshape(-1, 20) == drive.split.reshape(-1, 20)[:, :1]).all()
