@@ -125,6 +125,7 @@ class TrainConfig:
     hard_fraction: float | None = None  # keep only the hardest share of the terms
     kmeans_init: bool = True  # NetVLAD centroids from k-means on backbone features
     augment: bool = True
+    photometric_jitter: float = 0.0  # per-image gain/offset change (see train)
     val_poses: int = 300  # training-only poses held out for validation recall
     threads: int = 2
     seed: int = 0

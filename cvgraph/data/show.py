@@ -1,105 +1,120 @@
-"""``cvgraph dataset show``: one PNG with the drives over the map and a mosaic
-of ground/aerial pairs for each variant."""
+"""``cvgraph dataset show``: one figure of a dataset — the map with the drive's
+splits and the extra poses, and numbered ground / aerial pairs beside it,
+marked on the map where they were taken."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-import cv2
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.patheffects as effects
+import matplotlib.pyplot as plt
 import numpy as np
 
 from .dataset import Dataset, read_image
 
-COLOURS = {"train": (220, 40, 40), "test": (40, 80, 230), "extra": (240, 200, 40)}
+COLOURS = {"train": "#d62728", "test": "#1f5fd6", "extra": "#f0c020"}
 
 
-def _map_panel(ds: Dataset, size: int = 720) -> np.ndarray:
-    seqs = [ds.drive] + ([ds.extra] if ds.extra is not None else [])
+def _map_image(ds: Dataset):
+    """The map PNG and its extent ``(x0, x1, y0, y1)`` in metres, or None."""
     meta = ds.manifest.get("map")
-    if meta and (ds.root / meta["file"]).is_file():
-        img = read_image(ds.root / meta["file"])
-        res, x0, ytop = meta["metres_per_px"], meta["x0"], meta["y_top"]
-
-        def to_px(xy):
-            return np.c_[(xy[:, 0] - x0) / res, (ytop - xy[:, 1]) / res]
-    else:
-        allxy = np.vstack([s.xy for s in seqs])
-        lo, hi = allxy.min(0) - 20, allxy.max(0) + 20
-        span = float((hi - lo).max())
-        img = np.full((size, size, 3), 245, np.uint8)
-
-        def to_px(xy):
-            return np.c_[
-                (xy[:, 0] - lo[0]) / span * size, (hi[1] - xy[:, 1]) / span * size
-            ]
-
-    img = np.ascontiguousarray(img)
-    for seq in seqs:
-        px = to_px(seq.xy).astype(np.int32)
-        for split, colour in COLOURS.items():
-            for p in px[seq.split == split][::2]:
-                cv2.circle(img, (int(p[0]), int(p[1])), 2, colour, -1)
-    scale = size / max(img.shape[:2])
-    return cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    if not meta or not (ds.root / meta["file"]).is_file():
+        return None, None
+    img = read_image(ds.root / meta["file"])
+    res, x0, ytop = meta["metres_per_px"], meta["x0"], meta["y_top"]
+    h, w = img.shape[:2]
+    return img, (x0, x0 + w * res, ytop - h * res, ytop)
 
 
-def _pad_to(im: np.ndarray, h: int) -> np.ndarray:
-    return np.pad(im, ((0, h - im.shape[0]), (0, 2), (0, 0)))
-
-
-def _variant_pairs(ds: Dataset, ground: str | None, aerial: str | None) -> list:
-    """Every ground variant with the reference aerial one, then every other
-    aerial variant with the reference ground one."""
-    grounds, aerials = list(ds.ground_variants), list(ds.aerial_variants)
-    if not grounds or not aerials:
-        return []
-    g_ref = ground if ground in grounds else grounds[0]
-    a_ref = aerial if aerial in aerials else aerials[0]
-    return [(g, a_ref) for g in grounds] + [(g_ref, a) for a in aerials if a != a_ref]
-
-
-def _pairs_panel(ds: Dataset, pairs: list, n: int = 6, scale: int = 3) -> list:
-    rows = []
-    picks = np.linspace(0, len(ds.drive) - 1, n).astype(int)
-    for g, a in pairs:
-        aerial = ds.aerial(a)
-        pos = aerial.positions(ds.drive.aerial_id[picks])
-        tiles = []
-        for i, j in zip(picks, pos, strict=True):
-            gi = read_image(ds.drive.image_path(g, i))
-            ai = read_image(aerial.image_path(j))
-            h = max(gi.shape[0], ai.shape[0])
-            tiles.append(np.hstack([_pad_to(gi, h), _pad_to(ai, h)]))
-        row = np.hstack(tiles)
-        row = cv2.resize(row, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
-        label = np.full((18, row.shape[1], 3), 255, np.uint8)
-        cv2.putText(
-            label,
-            f"ground {g} | aerial {a}",
-            (4, 13),
-            cv2.FONT_HERSHEY_SIMPLEX,
-            0.45,
-            (0, 0, 0),
-            1,
-        )
-        rows.append(np.vstack([label, row]))
-    return rows
+def _picks(ds: Dataset, per_split: int) -> list[int]:
+    """Poses spread evenly over each split of the drive."""
+    out = []
+    for split in ("train", "test"):
+        rows = np.flatnonzero(ds.drive.split == split)
+        if rows.size:
+            at = np.linspace(0, rows.size - 1, per_split + 2)[1:-1].round().astype(int)
+            out.extend(rows[at].tolist())
+    return out
 
 
 def show(
-    ds: Dataset, out: Path, ground: str | None = None, aerial: str | None = None
+    ds: Dataset,
+    out: Path,
+    ground: str | None = None,
+    aerial: str | None = None,
+    per_split: int = 3,
 ) -> Path:
-    """Write the overview PNG of ``ds`` to ``out``; ``ground`` and ``aerial`` name
-    the reference variants the others are paired with."""
-    panels = [_map_panel(ds), *_pairs_panel(ds, _variant_pairs(ds, ground, aerial))]
-    width = max(p.shape[1] for p in panels)
-    padded = [
-        np.pad(p, ((0, 6), (0, width - p.shape[1]), (0, 0)), constant_values=255)
-        for p in panels
-    ]
-    image = np.vstack(padded)
+    """Write the overview PNG of ``ds`` to ``out``: the map with the splits, and
+    ``per_split`` numbered pairs from each split (variants ``ground`` and
+    ``aerial``, default the first of each)."""
+    grounds, aerials = list(ds.ground_variants), list(ds.aerial_variants)
+    g_var = ground if ground in grounds else (grounds[0] if grounds else None)
+    a_var = aerial if aerial in aerials else (aerials[0] if aerials else None)
+    picks = _picks(ds, per_split) if g_var and a_var else []
+    rows = max(len(picks), 1)
+    fig = plt.figure(figsize=(14, 9))
+    grid = fig.add_gridspec(
+        rows, 3, width_ratios=[8.0, 2.6, 1.3], wspace=0.05, hspace=0.3
+    )
+    ax = fig.add_subplot(grid[:, 0])
+    img, extent = _map_image(ds)
+    if img is not None:
+        ax.imshow(img, extent=extent, interpolation="nearest")
+    seqs = [("train", ds.split("train")), ("test", ds.split("test"))]
+    if ds.extra is not None:
+        seqs.insert(0, ("extra", ds.extra))
+    for name, seq in seqs:
+        ax.scatter(
+            seq.xy[:, 0],
+            seq.xy[:, 1],
+            s=3 if name != "extra" else 1.5,
+            color=COLOURS[name],
+            label=f"{name} ({len(seq)} poses)",
+            linewidths=0,
+        )
+    outline = [effects.withStroke(linewidth=3, foreground="white")]
+    for k, i in enumerate(picks, start=1):
+        x, y = ds.drive.xy[i]
+        ax.plot(x, y, "o", ms=9, mfc="none", mec="black", mew=1.5)
+        ax.annotate(
+            str(k),
+            (x, y),
+            (6, 6),
+            textcoords="offset points",
+            fontsize=12,
+            fontweight="bold",
+            path_effects=outline,
+        )
+    ax.set_aspect("equal")
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+    ax.legend(loc="upper right", markerscale=4, fontsize=9, framealpha=0.85)
+    ax.set_title(f"{ds.name}: the drive's splits over the map", fontsize=11)
+    for k, i in enumerate(picks):
+        pair = ds.aerial(a_var)
+        row = pair.positions(ds.drive.aerial_id[[i]])[0]
+        images = (
+            (
+                read_image(ds.drive.image_path(g_var, i)),
+                f"{k + 1} · {ds.drive.split[i]} · ground {g_var}",
+            ),
+            (read_image(pair.image_path(row)), f"aerial {a_var}"),
+        )
+        for col, (im, title) in enumerate(images, start=1):
+            sub = fig.add_subplot(grid[k, col])
+            sub.imshow(im, interpolation="nearest")
+            sub.set_xticks([])
+            sub.set_yticks([])
+            sub.set_title(title, fontsize=9, loc="left")
+    fig.subplots_adjust(left=0.05, right=0.99, top=0.95, bottom=0.06)
+    out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.stem + ".tmp.png")
-    cv2.imwrite(str(tmp), image[..., ::-1])
-    tmp.replace(out)
+    tmp = out.with_name(f".{out.stem}.tmp{os.getpid()}.png")
+    fig.savefig(tmp, dpi=110)
+    plt.close(fig)
+    os.replace(tmp, out)
     return out

@@ -53,10 +53,20 @@ def validation_recall(model: CVMNet, pairs: Pairs) -> dict:
     }
 
 
-def _augment(g: torch.Tensor, a: torch.Tensor, gen: torch.Generator, dihedral: bool):
+def _augment(
+    g: torch.Tensor,
+    a: torch.Tensor,
+    gen: torch.Generator,
+    dihedral: bool,
+    photometric: float = 0.0,
+):
     """Honest augmentation: mirror both views together; shift the aerial view by
-    up to 3 px; with a panorama and a top-down view, also rotate by 90° steps."""
+    up to 3 px; with a panorama and a top-down view, also rotate by 90° steps;
+    with ``photometric`` > 0, change each image's gain and offset on its own
+    (cameras and hours differ between a ground and an aerial capture)."""
     b = g.shape[0]
+    if photometric > 0:
+        g, a = (_photometric(x, gen, photometric) for x in (g, a))
     flip = torch.rand(b, generator=gen) < 0.5
     g = torch.where(flip[:, None, None, None], g.flip(3), g)
     a = torch.where(flip[:, None, None, None], a.flip(3), a)
@@ -69,6 +79,15 @@ def _augment(g: torch.Tensor, a: torch.Tensor, gen: torch.Generator, dihedral: b
     dx, dy = (int(v) for v in torch.randint(0, 2 * pad + 1, (2,), generator=gen))
     a = ap[:, :, dy : dy + a.shape[2], dx : dx + a.shape[3]]
     return g, a
+
+
+def _photometric(x: torch.Tensor, gen: torch.Generator, amount: float) -> torch.Tensor:
+    """Per image and channel gain 1 ± ``amount`` and offset ± ``amount`` (in the
+    normalised units of ``to_tensor``), the same for every pixel."""
+    shape = (x.shape[0], x.shape[1], 1, 1)
+    gain = 1 + amount * (2 * torch.rand(shape, generator=gen) - 1)
+    offset = amount * (2 * torch.rand(shape, generator=gen) - 1)
+    return x * gain + offset
 
 
 def _kmeans_init(model: CVMNet, pairs: Pairs, seed: int) -> None:
@@ -164,7 +183,9 @@ def train(
             idx = order[s * cfg.batch_size : (s + 1) * cfg.batch_size]
             g, a = to_tensor(g_all[idx]), to_tensor(a_all[idx])
             if cfg.augment:
-                g, a = _augment(g, a, gen, dihedral=panorama and top_down)
+                g, a = _augment(
+                    g, a, gen, panorama and top_down, cfg.photometric_jitter
+                )
             same = torch.cdist(xy[idx], xy[idx]) < cfg.negative_radius
             dg, da = model(g, a)
             loss = soft_margin_triplet(dg, da, cfg.alpha, same, cfg.hard_fraction)
