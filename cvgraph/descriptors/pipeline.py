@@ -24,7 +24,8 @@ logger = logging.getLogger("cvgraph")
 
 def dataset_key(resolved: Resolved) -> str:
     """Identity of the data a model sees: the poses, the selected aerial variant's
-    rows and the variant names (adding another variant changes nothing)."""
+    rows, the selected variants' specs and the data's source (adding another
+    variant changes nothing)."""
     digest = hashlib.sha256()
     for name in ("poses.csv", "extra_poses.csv"):
         path = resolved.path / name
@@ -37,6 +38,17 @@ def dataset_key(resolved: Resolved) -> str:
             if line.endswith(suffix):
                 digest.update(line.encode())
     digest.update(f"{resolved.ground_variant}|{resolved.aerial_variant}".encode())
+    # What the images are: the selected variants' specs (size, FOV, altitude)
+    # and where the data came from (a generator's config), not only the poses.
+    manifest_path = resolved.path / "manifest.json"
+    if manifest_path.is_file():
+        m = json.loads(manifest_path.read_text())
+        ident = {
+            "ground": m.get("ground_variants", {}).get(resolved.ground_variant),
+            "aerial": m.get("aerial_variants", {}).get(resolved.aerial_variant),
+            "source": m.get("source"),
+        }
+        digest.update(json.dumps(ident, sort_keys=True).encode())
     return digest.hexdigest()[:12]
 
 

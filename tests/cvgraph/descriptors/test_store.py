@@ -101,3 +101,25 @@ def test_a_saved_set_round_trips(env):
     back = descriptors_from_file(resolved, ds, path)
     np.testing.assert_array_equal(back.aerial, a)
     assert back.model == {"name": "x"}
+
+
+def test_a_models_data_key_follows_the_images_not_only_the_poses(tmp_path):
+    import dataclasses
+
+    from testdata import TINY_CITY
+
+    from cvgraph.data.registry import Resolved
+    from cvgraph.data.synthcity.make import ensure_synthcity
+    from cvgraph.descriptors.pipeline import dataset_key
+
+    def key(cfg, fovs=(120,)):
+        root = ensure_synthcity(cfg, list(fovs), [(50.0, -50.0)], tmp_path)
+        return dataset_key(
+            Resolved("synthcity", ("test",), root, "fov120", "alt50_pitch-50")
+        )
+
+    small = key(TINY_CITY)
+    # Same poses, larger ground images: another model.
+    assert key(dataclasses.replace(TINY_CITY, ground_height_px=24)) != small
+    # Another variant beside the selected ones changes nothing.
+    assert key(TINY_CITY, fovs=(120, 90)) == small
