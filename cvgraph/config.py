@@ -126,6 +126,10 @@ class TrainConfig:
     kmeans_init: bool = True  # NetVLAD centroids from k-means on backbone features
     augment: bool = True
     photometric_jitter: float = 0.0  # per-image gain/offset change (see train)
+    # More synthcity cities (own seeds) whose every pose is trained on too:
+    # places far from any street of the evaluated city (synthcity data only).
+    other_cities: int = 0
+    other_city_extra_poses: int = 1454  # with its 2546-pose drive: 4000 pairs
     val_poses: int = 300  # training-only poses held out for validation recall
     threads: int = 2
     seed: int = 0

@@ -49,14 +49,19 @@ def load_pairs(ds: Dataset, seq: Sequence, ground: str, aerial: str) -> Pairs:
     )
 
 
-def training_pairs(ds: Dataset, ground: str, aerial: str) -> Pairs:
-    """The train split of the drive plus the extra training-only poses."""
-    parts = [load_pairs(ds, ds.split("train"), ground, aerial)]
-    if ds.extra is not None:
-        parts.append(load_pairs(ds, ds.extra, ground, aerial))
+def concat_pairs(parts: list[Pairs]) -> Pairs:
+    """One ``Pairs`` of all of ``parts``, in order."""
     return Pairs(
         *(
             np.concatenate([getattr(p, f) for p in parts])
             for f in ("ground", "aerial", "xy", "pose_xy")
         )
     )
+
+
+def training_pairs(ds: Dataset, ground: str, aerial: str) -> Pairs:
+    """The train split of the drive plus the extra training-only poses."""
+    parts = [load_pairs(ds, ds.split("train"), ground, aerial)]
+    if ds.extra is not None:
+        parts.append(load_pairs(ds, ds.extra, ground, aerial))
+    return concat_pairs(parts)

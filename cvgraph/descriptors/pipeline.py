@@ -17,9 +17,11 @@ import numpy as np
 from ..data.dataset import Dataset
 from ..data.registry import Resolved, data_root
 from ..errors import CvgraphError
+from .pairs import concat_pairs
 from .store import Descriptors, check_against, load_descriptors, read_external
 
 logger = logging.getLogger("cvgraph")
+OTHER_CITY_SEEDS = 1_000_000  # other cities' seeds start here, far from any city's
 
 
 def dataset_key(resolved: Resolved) -> str:
@@ -84,10 +86,14 @@ def ensure_model(
     n_val = min(train_cfg.val_poses, len(pairs) // 5)
     keep = np.arange(len(pairs) - n_val)
     val = pairs.take(np.arange(len(pairs) - n_val, len(pairs))) if n_val > 1 else None
+    pairs = pairs.take(keep)
+    others = other_city_pairs(resolved, ds, train_cfg)
+    if others:
+        pairs = concat_pairs([pairs, *others])
     pano = ds.ground_variants[resolved.ground_variant].get("fov_deg", 0) >= 360
     pitch = ds.aerial_variants[resolved.aerial_variant].get("pitch_deg", -90)
     train(
-        pairs.take(keep),
+        pairs,
         val,
         train_cfg,
         out,
@@ -95,6 +101,50 @@ def ensure_model(
         top_down=pitch <= -89.5,
         progress=progress,
     )
+    return out
+
+
+def other_city_pairs(resolved: Resolved, ds: Dataset, train_cfg) -> list:
+    """``train.other_cities`` more synthcity cities like this one (same
+    settings, seeds of their own), every pose of each: training places far
+    from any street of this city, its test streets included."""
+    from dataclasses import replace
+
+    from ..config import SynthCityConfig
+    from ..data.dataset import load_dataset
+    from ..data.synthcity.make import GENERATOR, ensure_synthcity
+    from .pairs import load_pairs
+
+    if train_cfg.other_cities == 0:
+        return []
+    source = ds.manifest.get("source") or {}
+    if source.get("generator") != GENERATOR:
+        raise CvgraphError(
+            f"train.other_cities: {ds.root} is not a synthcity dataset of this "
+            "version; other cities can only be added to synthcity's own"
+        )
+    base = SynthCityConfig(**source["config"])
+    ground = ds.ground_variants[resolved.ground_variant]
+    aerial = ds.aerial_variants[resolved.aerial_variant]
+    out = []
+    for i in range(train_cfg.other_cities):
+        cfg = replace(
+            base,
+            seed=OTHER_CITY_SEEDS + 1000 * base.seed + i,
+            extra_poses=train_cfg.other_city_extra_poses,
+        )
+        root = ensure_synthcity(
+            cfg,
+            [ground["fov_deg"]],
+            [(aerial["altitude_m"], aerial["pitch_deg"])],
+            data_root(),
+        )
+        other = load_dataset(root)
+        seqs = [other.drive] + ([other.extra] if other.extra is not None else [])
+        out.extend(
+            load_pairs(other, seq, resolved.ground_variant, resolved.aerial_variant)
+            for seq in seqs
+        )
     return out
 
 

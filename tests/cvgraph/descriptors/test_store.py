@@ -1,3 +1,5 @@
+import json
+
 import h5py
 import numpy as np
 import pytest
@@ -123,3 +125,38 @@ def test_a_models_data_key_follows_the_images_not_only_the_poses(tmp_path):
     assert key(dataclasses.replace(TINY_CITY, ground_height_px=24)) != small
     # Another variant beside the selected ones changes nothing.
     assert key(TINY_CITY, fovs=(120, 90)) == small
+
+
+def test_other_cities_add_every_pose_of_cities_with_their_own_seeds(
+    tmp_path, monkeypatch
+):
+    from testdata import TINY_CITY
+
+    from cvgraph.config import TrainConfig
+    from cvgraph.data import load_dataset
+    from cvgraph.data.registry import Resolved
+    from cvgraph.data.synthcity.make import ensure_synthcity
+    from cvgraph.descriptors.pipeline import other_city_pairs
+
+    monkeypatch.setenv("CVGRAPH_DATA", str(tmp_path))
+    root = ensure_synthcity(TINY_CITY, [120], [(50.0, -50.0)], tmp_path)
+    ds = load_dataset(root)
+    resolved = Resolved("synthcity", ("test",), root, "fov120", "alt50_pitch-50")
+    assert other_city_pairs(resolved, ds, TrainConfig()) == []
+    cfg = TrainConfig(other_cities=2, other_city_extra_poses=30)
+    parts = other_city_pairs(resolved, ds, cfg)
+    # Each city: its whole drive, then its extra poses.
+    assert [len(p) for p in parts] == [TINY_CITY.drive_poses, 30] * 2
+    assert parts[0].ground.shape[1:] == (16, 32, 3)
+    own = {tuple(p) for p in ds.drive.xy.round(3)}
+    assert not own & {tuple(p) for p in parts[0].pose_xy.round(3)}
+    assert not np.array_equal(parts[0].pose_xy, parts[2].pose_xy)
+    # Deterministic: the same cities again.
+    again = other_city_pairs(resolved, ds, cfg)
+    np.testing.assert_array_equal(again[2].aerial, parts[2].aerial)
+    # Only synthcity's own data can be extended.
+    manifest = json.loads((root / "manifest.json").read_text())
+    manifest["source"] = None
+    (root / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(CvgraphError, match="other_cities"):
+        other_city_pairs(resolved, load_dataset(root), cfg)
