@@ -242,7 +242,7 @@ def varied_streets(rng: np.random.Generator, size: float) -> StreetGraph:
     # Diagonal avenues: runs of cell diagonals, corner to corner; a cell holds
     # at most one diagonal, so no two streets cross inside a block.
     used_cells: set[tuple[int, int]] = set()
-    for _ in range(int(rng.integers(1, 3))):
+    for _ in range(int(rng.integers(0, 3))):
         step = 1 if rng.random() < 0.5 else -1
         i = int(rng.integers(0, max(nx - 4, 1)))
         j = int(rng.integers(0, ny - 1)) if step > 0 else int(rng.integers(1, ny))

@@ -44,7 +44,8 @@ FAMILIES = {
     "plaster": ((0, 180), (30, 95), (185, 240)),
     "concrete": ((10, 30), (0, 25), (110, 200)),
     "white": ((0, 180), (0, 15), (212, 245)),
-    "glass": ((92, 115), (50, 130), (75, 150)),
+    "glass": ((60, 125), (40, 150), (75, 160)),
+    "accent": ((0, 180), (140, 230), (120, 220)),
     "dark": ((0, 180), (0, 40), (45, 90)),
 }
 ROOF_FAMILIES = {
@@ -110,7 +111,14 @@ DISTRICTS = {
         (0.5, 2.5),
         20.0,
         0.4,
-        {"concrete": 0.25, "plaster": 0.25, "white": 0.15, "glass": 0.15, "brick": 0.2},
+        {
+            "concrete": 0.2,
+            "plaster": 0.25,
+            "white": 0.1,
+            "glass": 0.15,
+            "brick": 0.2,
+            "accent": 0.1,
+        },
         {"gravel": 0.5, "tar": 0.3, "metal": 0.2},
         0.05,
         0.04,
@@ -164,7 +172,7 @@ DISTRICTS = {
         (3.0, 6.0),
         9.0,
         0.3,
-        {"concrete": 0.45, "white": 0.2, "dark": 0.15, "brick": 0.2},
+        {"concrete": 0.35, "white": 0.15, "dark": 0.1, "brick": 0.2, "accent": 0.2},
         {"metal": 0.5, "gravel": 0.3, "tar": 0.2},
         0.03,
         0.04,
@@ -265,6 +273,8 @@ def _lots(blocks, n_blocks, inset, districts, kinds, rng):
             continue  # a traffic island
         r, c = np.unravel_index(flat, blocks.shape)
         dist = kinds[districts[int(np.median(r)), int(np.median(c))]]
+        if rng.random() < 0.3:  # mixed use: a block of another character
+            dist = DISTRICTS[list(DISTRICTS)[int(rng.integers(len(DISTRICTS)))]]
         if rng.random() < dist.p_park:
             park_blocks.append(b)
             continue
@@ -322,6 +332,94 @@ def build_varied_city(
     colour = np.zeros((n, n, 3), np.float32)
     height = np.zeros((n, n), np.float32)
     building = np.full((n, n), -1, np.int32)
+    looks = _buildings(
+        lot,
+        lot_district,
+        lot_depth,
+        inset,
+        to_edge,
+        kind,
+        colour,
+        height,
+        building,
+        roof_matches,
+        rng,
+    )
+
+    # Surfaces, then trees in parks, on green lots and along tree-lined streets.
+    kind[sidewalk] = SIDEWALK
+    kind[road] = ROAD
+    kind[marks & road] = MARKING
+    kind[water] = WATER
+    kind[median & ~road] = GRASS
+    park = np.isin(blocks, park_blocks) & inner
+    if park_blocks and rng.random() < 0.5:  # one park block is a paved square
+        square = np.isin(blocks, park_blocks[:1]) & inner
+        kind[square] = PLAZA
+        park &= ~square
+    noise = rng.normal(0, 1, (n, n)).astype(np.float32)
+    base = {
+        SIDEWALK: (165, 162, 155),
+        GRASS: (86, 128, 60),
+        PARKING: (95, 95, 98),
+        MARKING: (230, 225, 200),
+        WATER: (52, 84, 112),
+        PLAZA: (192, 180, 160),
+    }
+    for k, rgb in base.items():
+        colour[kind == k] = np.array(rgb, np.float32)
+    colour[kind == ROAD] = tone[kind == ROAD][:, None]
+    tree_mask = _trees(streets, kind, park | median, districts, kinds, rng, n)
+    trees = (tree_mask > 0) & np.isin(kind, [GRASS, SIDEWALK, PARKING, PLAZA])
+    kind[trees] = TREE
+    leaf = cv2.GaussianBlur(
+        rng.normal(0, 1, (n // 8 + 1, n // 8 + 1)).astype(np.float32), (0, 0), 1.0
+    )
+    leaf = cv2.resize(leaf, (n, n), interpolation=cv2.INTER_NEAREST)
+    tree_rgb = np.stack([42 + 10 * leaf, 92 + 14 * leaf, 40 + 6 * leaf], axis=-1)
+    colour[trees] = tree_rgb[trees]
+    tree_h = cv2.GaussianBlur(trees.astype(np.float32), (0, 0), 1.2) * 16
+    height = np.where(
+        trees, np.maximum(tree_h, 4.0) + rng.uniform(0, 4, (n, n)), height
+    ).astype(np.float32)
+    colour *= (1 + 0.06 * noise)[..., None]
+    park_lines = (kind == PARKING) & ((np.arange(n)[None, :] % 3) == 0)
+    colour[park_lines] = (200, 200, 200)
+    colour = cast_shadows(colour, height)
+    return City(
+        n,
+        height,
+        colour,
+        kind,
+        building,
+        facade_normals(building),
+        looks["facade"],
+        looks["floor_h"],
+        looks["win_pitch"],
+        streets,
+        win_colour=looks["win_colour"],
+        win_size=looks["win_size"],
+        shopfront=looks["shopfront"],
+    )
+
+
+def _buildings(
+    lot,
+    lot_district,
+    lot_depth,
+    inset,
+    to_edge,
+    kind,
+    colour,
+    height,
+    building,
+    roof_matches,
+    rng,
+) -> dict[str, np.ndarray]:
+    """Fill each lot: grass, parking, or a building set back from the lot's
+    edges (some around a courtyard, a few landmark towers downtown), drawn
+    into ``kind``, ``colour`` (roofs), ``height`` and ``building`` in place;
+    returns the buildings' looks (facade, floors, windows, shop fronts)."""
     n_lots = len(lot_district)
     flat = np.flatnonzero(lot >= 0)
     order = np.argsort(lot.ravel()[flat], kind="stable")
@@ -334,7 +432,7 @@ def build_varied_city(
         cells = flat[bounds[i] : bounds[i + 1]]
         if cells.size == 0:
             continue
-        r, c = np.unravel_index(cells, (n, n))
+        r, c = np.unravel_index(cells, lot.shape)
         d = lot_district[i]
         roll = rng.random()
         if roll < d.p_lot_green:
@@ -391,62 +489,14 @@ def build_varied_city(
             else np.full(3, -1.0, np.float32)
         )
 
-    # Surfaces, then trees in parks, on green lots and along tree-lined streets.
-    kind[sidewalk] = SIDEWALK
-    kind[road] = ROAD
-    kind[marks & road] = MARKING
-    kind[water] = WATER
-    kind[median & ~road] = GRASS
-    park = np.isin(blocks, park_blocks) & inner
-    if park_blocks and rng.random() < 0.5:  # one park block is a paved square
-        square = np.isin(blocks, park_blocks[:1]) & inner
-        kind[square] = PLAZA
-        park &= ~square
-    noise = rng.normal(0, 1, (n, n)).astype(np.float32)
-    base = {
-        SIDEWALK: (165, 162, 155),
-        GRASS: (86, 128, 60),
-        PARKING: (95, 95, 98),
-        MARKING: (230, 225, 200),
-        WATER: (52, 84, 112),
-        PLAZA: (192, 180, 160),
+    return {
+        "facade": np.array(facade, np.float32).reshape(-1, 3),
+        "floor_h": np.array(floor_h, np.float32),
+        "win_pitch": np.array(win_pitch, np.float32),
+        "win_colour": np.array(win_colour, np.float32).reshape(-1, 3),
+        "win_size": np.array(win_size, np.float32).reshape(-1, 2),
+        "shopfront": np.array(shop, np.float32).reshape(-1, 3),
     }
-    for k, rgb in base.items():
-        colour[kind == k] = np.array(rgb, np.float32)
-    colour[kind == ROAD] = tone[kind == ROAD][:, None]
-    tree_mask = _trees(streets, kind, park | median, districts, kinds, rng, n)
-    trees = (tree_mask > 0) & np.isin(kind, [GRASS, SIDEWALK, PARKING, PLAZA])
-    kind[trees] = TREE
-    leaf = cv2.GaussianBlur(
-        rng.normal(0, 1, (n // 8 + 1, n // 8 + 1)).astype(np.float32), (0, 0), 1.0
-    )
-    leaf = cv2.resize(leaf, (n, n), interpolation=cv2.INTER_NEAREST)
-    tree_rgb = np.stack([42 + 10 * leaf, 92 + 14 * leaf, 40 + 6 * leaf], axis=-1)
-    colour[trees] = tree_rgb[trees]
-    tree_h = cv2.GaussianBlur(trees.astype(np.float32), (0, 0), 1.2) * 16
-    height = np.where(
-        trees, np.maximum(tree_h, 4.0) + rng.uniform(0, 4, (n, n)), height
-    ).astype(np.float32)
-    colour *= (1 + 0.06 * noise)[..., None]
-    park_lines = (kind == PARKING) & ((np.arange(n)[None, :] % 3) == 0)
-    colour[park_lines] = (200, 200, 200)
-    colour = cast_shadows(colour, height)
-    win = np.array(win_size, np.float32).reshape(-1, 2)
-    return City(
-        n,
-        height,
-        colour,
-        kind,
-        building,
-        facade_normals(building),
-        np.array(facade, np.float32).reshape(-1, 3),
-        np.array(floor_h, np.float32),
-        np.array(win_pitch, np.float32),
-        streets,
-        win_colour=np.array(win_colour, np.float32).reshape(-1, 3),
-        win_size=win,
-        shopfront=np.array(shop, np.float32).reshape(-1, 3),
-    )
 
 
 def _trees(g, kind, green, districts, kinds, rng, n) -> np.ndarray:
