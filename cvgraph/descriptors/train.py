@@ -225,7 +225,7 @@ def train(
                 "train.time_budget_s (null: no budget)"
             )
     tmp = out_dir / f"model.tmp{os.getpid()}"
-    save_file(model.state_dict(), str(tmp))
+    save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(tmp))
     os.replace(tmp, out_dir / "model.safetensors")
     meta = {
         "preset": PRESETS[cfg.preset].as_dict(),

@@ -115,9 +115,16 @@ def test_the_time_budget_is_not_part_of_a_models_identity():
 
 
 def test_training_on_a_tiny_city_beats_chance(tmp_path):
-    # The prototype's recipe (shared/notes): a small city, 15 epochs, tiny preset.
+    # The prototype's recipe: a small city, 15 epochs, tiny preset. A 420 m city
+    # has too few streets to learn unseen ones from, so its test poses are
+    # interleaved with the training ones (the full-size, unseen-street figures
+    # are benchmarks/evidence_study.py's).
     cfg = dataclasses.replace(
-        TINY_CITY, drive_poses=400, test_poses=120, extra_poses=400
+        TINY_CITY,
+        drive_poses=400,
+        test_poses=120,
+        extra_poses=400,
+        split="interleaved",
     )
     root = ensure_synthcity(cfg, [360], [(50.0, -90.0)], tmp_path)
     ds = load_dataset(root)
@@ -137,5 +144,5 @@ def test_training_on_a_tiny_city_beats_chance(tmp_path):
     model = load_model(tmp_path / "model")
     g, a = embed(model, test.ground, "ground"), embed(model, test.aerial, "aerial")
     ranks = ranks_of_true_pairs(g, a, np.arange(len(a)))
-    assert recall_at(ranks, len(a), 10.0) > 0.2  # chance is 0.1
+    assert recall_at(ranks, len(a), 10.0) > 0.3  # chance is 0.1
     assert meta["history"][-1]["loss"] < meta["history"][0]["loss"] / 5
