@@ -106,11 +106,15 @@ def _kmeans_init(model: CVMNet, pairs: Pairs, seed: int) -> None:
 
 
 def run_hash(cfg, data_key: str) -> str:
-    """Identity of a trained model: every setting that decides its weights (the
-    time budget does not: it can only fail a run, never shorten one)."""
+    """Identity of a trained model: every setting that decides its weights,
+    the network's shape included (the time budget does not: it can only fail
+    a run, never shorten one)."""
     settings = dataclasses.asdict(cfg)
     settings.pop("time_budget_s")
-    blob = json.dumps({"train": settings, "data": data_key}, sort_keys=True)
+    shape = PRESETS[cfg.preset].as_dict() if cfg.preset in PRESETS else None
+    blob = json.dumps(
+        {"train": settings, "network": shape, "data": data_key}, sort_keys=True
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 

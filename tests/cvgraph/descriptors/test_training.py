@@ -114,6 +114,14 @@ def test_the_time_budget_is_not_part_of_a_models_identity():
     )
 
 
+def test_a_preset_of_another_shape_is_another_model(monkeypatch):
+    before = train_mod.run_hash(_cfg(), "d")
+    tiny = train_mod.PRESETS["tiny"]
+    wider = dataclasses.replace(tiny, dim=2 * tiny.dim)
+    monkeypatch.setitem(train_mod.PRESETS, "tiny", wider)
+    assert train_mod.run_hash(_cfg(), "d") != before
+
+
 def test_training_on_a_tiny_city_beats_chance(tmp_path):
     # The prototype's recipe: a small city, 15 epochs, tiny preset. A 420 m city
     # has too few streets to learn unseen ones from, so its test poses are
