@@ -28,7 +28,7 @@ from ..tables import read_table, write_table
 from .city import build_city
 from .drive import make_drive
 from .motion import IMU_NOTE, kinematics
-from .render import AerialCamera, GroundCamera, extruded_map, prefiltered
+from .render import AerialCamera, GroundCamera, prefiltered
 from .streets import street_layout
 
 logger = logging.getLogger("cvgraph")
@@ -211,13 +211,9 @@ def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None
         )
         metres_px = 2 * spec["altitude_m"] * np.tan(np.radians(spec["fov_deg"]) / 2)
         metres_px /= spec["width"]
-        if spec["pitch_deg"] <= -89.5:
-            sources = [prefiltered(city.colour, metres_px)] * 4
-        else:
-            sources = [prefiltered(extruded_map(city, k), metres_px) for k in range(4)]
+        ground = prefiltered(city.colour, metres_px)
         for i in ids:
-            side = int(np.round(yaw[i] / (np.pi / 2))) % 4
-            img = cam.render(sources[side], geotags[i], yaw[i])
+            img = cam.render(city, ground, geotags[i], yaw[i])
             cv2.imwrite(str(tmp / f"{i:06d}.png"), img[..., ::-1])
             bar.update(1)
     bar.close()

@@ -1,5 +1,5 @@
-"""Rendering synthcity views: ground cameras by ray-marching the height map,
-aerial cameras by warping top-down and oblique maps with OpenCV.
+"""Rendering synthcity views: ground cameras by ray-marching the height map
+column by column, aerial cameras by marching every pixel's ray through it.
 
 Ground: each image column is a vertical plane (the camera is level), so its
 rays share one march; the running maximum of ``(h − z_cam) / d`` along the
@@ -122,73 +122,137 @@ def facade_colour(
     return base
 
 
-def extruded_map(
-    city: City, direction: int, depression_deg: float = 50.0
-) -> np.ndarray:
-    """The city as an oblique camera looking along ``direction`` (0 east, 1
-    north, 2 west, 3 south) sees it, drawn on the ground plane: each facade
-    facing the camera is laid out behind its building's base, roofs are
-    displaced by ``h·cot(depression)``. Nearer surfaces hide farther ones."""
-    cot = 1.0 / np.tan(np.radians(depression_deg))
-    # Rotate so that the camera looks along +rows.
-    k = {0: 1, 1: 0, 2: 3, 3: 2}[direction]
-    h = np.rot90(city.height, k)
-    col = np.rot90(city.colour, k)
-    kind = np.rot90(city.kind, k)
-    bld = np.rot90(city.building, k)
-    n = h.shape[0]
-    rows = np.arange(n, dtype=np.float64)[:, None]
-    reach = rows + np.where(kind == BUILDING, h, 0.0) * cot
-    first = np.maximum.accumulate(reach, axis=0)
-    # For ground position p, the first cell along the ray whose reach gets to p.
-    src = np.empty((n, n), dtype=np.intp)
-    for c in range(n):
-        src[:, c] = np.searchsorted(first[:, c], np.arange(n), side="left")
-    src = np.minimum(src, np.arange(n)[:, None])
-    cols = np.arange(n)[None, :]
-    out = col[src, cols].astype(np.float32)
-    own = src < np.arange(n)[:, None]  # covered by a building nearer the camera
-    roof_level = (np.arange(n)[:, None] - src) >= (h[src, cols] * cot - 0.5)
-    facade = own & ~roof_level & (kind[src, cols] == BUILDING)
-    bid = bld[src, cols][facade]
-    z = (np.arange(n)[:, None] - src)[facade] / cot
-    along = cols.repeat(n, 0)[facade]
-    out[facade] = facade_colour(city, bid, z, along, np.float32(0.85), lowest=0.0)
-    return np.rot90(out.astype(np.uint8), -k).copy()
-
-
 class AerialCamera:
     """A pinhole camera ``altitude`` m above a geotag, pitched ``pitch`` degrees
-    (−90 straight down), yawed along the heading, ``fov`` degrees wide."""
+    (−90 straight down), yawed along the heading, ``fov`` degrees wide.
+
+    Each pixel's ray is marched through the height map cell by cell (``march``),
+    so the view is the perspective one: roofs and ground where a ray comes down
+    on them, and every facade a ray meets on its way — those lining the street
+    as well as those facing the camera — with its material and windows."""
 
     def __init__(self, altitude: float, pitch: float, fov: float, size: int):
         self.altitude, self.pitch, self.fov, self.size = altitude, pitch, fov, size
         self.focal = (size / 2) / np.tan(np.radians(fov) / 2)
 
-    def homography(self, xy: np.ndarray, yaw: float) -> np.ndarray:
-        """Image pixel → city-map pixel, for the ground plane."""
+    def rays(self, yaw: float) -> np.ndarray:
+        """World directions ``(size², 3)`` of the pixels, row by row."""
         p = np.radians(self.pitch)
         fwd = np.array([np.cos(p) * np.cos(yaw), np.cos(p) * np.sin(yaw), np.sin(p)])
         right = np.array([np.sin(yaw), -np.cos(yaw), 0.0])
         up = np.cross(right, fwd)
         c = (self.size - 1) / 2
-        a = np.column_stack([right, -up, self.focal * fwd - c * right + c * up])
-        h = self.altitude
-        world = np.array([[-h, 0.0, xy[0]], [0.0, -h, xy[1]], [0.0, 0.0, 1.0]])
-        to_map = np.array([[1.0, 0.0, -0.5], [0.0, 1.0, -0.5], [0.0, 0.0, 1.0]])
-        return to_map @ world @ a
+        v, u = np.mgrid[0 : self.size, 0 : self.size].reshape(2, -1) - c
+        d = self.focal * fwd + u[:, None] * right - v[:, None] * up
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
 
-    def render(self, source: np.ndarray, xy: np.ndarray, yaw: float) -> np.ndarray:
-        """One image from a ground-plane ``source`` map (top-down or extruded)."""
-        m = self.homography(xy, yaw)
-        return cv2.warpPerspective(
-            source,
-            m,
-            (self.size, self.size),
-            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=OUTSIDE,
-        )
+    def render(
+        self, city: City, ground: np.ndarray, xy: np.ndarray, yaw: float
+    ) -> np.ndarray:
+        """One image at geotag ``xy``; ``ground`` is the colour map the rays
+        that come down on roofs and ground read (``prefiltered`` for this
+        camera's resolution)."""
+        cam = np.array([xy[0], xy[1], self.altitude])
+        hit, ix, iy, z, along, normal = march(city.height, cam, self.rays(yaw))
+        n = city.size
+        inside = (ix >= 0) & (ix < n) & (iy >= 0) & (iy < n)
+        cx, cy = np.clip(ix, 0, n - 1), np.clip(iy, 0, n - 1)
+        out = ground[cy, cx].astype(np.float32)
+        out[~inside] = OUTSIDE
+        side = (hit == 1) & inside
+        kind = city.kind[cy, cx]
+        wall = side & (kind == BUILDING)
+        if wall.any():
+            bid = city.building[cy[wall], cx[wall]]
+            light = 0.62 + 0.38 * np.clip(np.cos(normal[wall] - np.radians(-45)), 0, 1)
+            out[wall] = facade_colour(
+                city, bid, z[wall], along[wall], light[:, None].astype(np.float32)
+            )
+        leaf = side & (kind == TREE)
+        out[leaf] = city.colour[cy[leaf], cx[leaf]] * np.float32(0.8)
+        t = np.clip(-np.arcsin(np.clip(self.rays(yaw)[:, 2], -1, 1)) / 0.8, 0, 1)
+        sky = hit == 2
+        out[sky] = SKY_HORIZON * (1 - t[sky, None]) + SKY_TOP * t[sky, None]
+        img = out.reshape(self.size, self.size, 3)
+        return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _march_kernel():
+    """The ray marcher, compiled by numba on first use (and cached)."""
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def kernel(height, cam, dirs, max_dist):
+        n = height.shape[0]
+        r = dirs.shape[0]
+        hit = np.full(r, 2, np.int8)  # 0 came down on top, 1 met a side, 2 sky
+        hx = np.zeros(r, np.int64)
+        hy = np.zeros(r, np.int64)
+        hz = np.zeros(r, np.float64)
+        along = np.zeros(r, np.float64)
+        normal = np.zeros(r, np.float64)
+        ox, oy, oz = cam[0], cam[1], cam[2]
+        for k in range(r):
+            dx, dy, dz = dirs[k, 0], dirs[k, 1], dirs[k, 2]
+            flat = np.hypot(dx, dy)
+            ix, iy = int(np.floor(ox)), int(np.floor(oy))
+            if flat < 1e-9:  # straight down: the cell below
+                h = height[iy, ix] if 0 <= ix < n and 0 <= iy < n else 0.0
+                hit[k], hx[k], hy[k], hz[k] = 0, ix, iy, h
+                continue
+            ux, uy, slope = dx / flat, dy / flat, dz / flat  # per horizontal metre
+            step_x = 1 if ux > 0 else -1
+            step_y = 1 if uy > 0 else -1
+            t_dx = abs(1.0 / ux) if ux != 0 else 1e30
+            t_dy = abs(1.0 / uy) if uy != 0 else 1e30
+            next_x = (ix + 1 - ox) if ux > 0 else (ox - ix)
+            next_y = (iy + 1 - oy) if uy > 0 else (oy - iy)
+            t_x = next_x * t_dx if ux != 0 else 1e30
+            t_y = next_y * t_dy if uy != 0 else 1e30
+            t, face = 0.0, -1  # face crossed into this cell: 0 x, 1 y
+            while t < max_dist:
+                h = height[iy, ix] if 0 <= ix < n and 0 <= iy < n else 0.0
+                z_in = oz + slope * t
+                t_out = min(t_x, t_y)
+                z_out = oz + slope * t_out
+                if face >= 0 and h >= z_in:  # the ray meets this cell's side
+                    hit[k], hx[k], hy[k], hz[k] = 1, ix, iy, z_in
+                    if face == 0:
+                        along[k] = oy + uy * t
+                        normal[k] = np.pi if step_x > 0 else 0.0
+                    else:
+                        along[k] = ox + ux * t
+                        normal[k] = -np.pi / 2 if step_y > 0 else np.pi / 2
+                    break
+                if h >= z_out and slope < 0:  # comes down on this cell's top
+                    hit[k], hx[k], hy[k], hz[k] = 0, ix, iy, h
+                    break
+                if t_x < t_y:
+                    t, t_x, ix, face = t_x, t_x + t_dx, ix + step_x, 0
+                else:
+                    t, t_y, iy, face = t_y, t_y + t_dy, iy + step_y, 1
+        return hit, hx, hy, hz, along, normal
+
+    return kernel
+
+
+_KERNEL = None
+
+
+def march(height: np.ndarray, cam: np.ndarray, dirs: np.ndarray, max_dist=2000.0):
+    """First hit of each ray ``dirs (R, 3)`` from ``cam (3,)`` on the 2.5-D map
+    ``height`` (cells 1 m wide, zero outside): per ray ``(kind, ix, iy, z,
+    along, normal)`` — kind 0 on a top (roof or ground), 1 on a side (a facade
+    at height z, ``along`` m across it, facing ``normal`` rad), 2 nothing."""
+    global _KERNEL
+    if _KERNEL is None:
+        _KERNEL = _march_kernel()
+    return _KERNEL(
+        np.ascontiguousarray(height, dtype=np.float32),
+        np.asarray(cam, dtype=np.float64),
+        np.ascontiguousarray(dirs, dtype=np.float64),
+        float(max_dist),
+    )
 
 
 def prefiltered(source: np.ndarray, metres_per_px: float) -> np.ndarray:

@@ -174,3 +174,31 @@ def test_an_interrupted_generation_leaves_nothing_half_written(tmp_path, monkeyp
     ensure_synthcity(TINY_CITY, [120], [], tmp_path)
     assert "fov120" in load_dataset(target).ground_variants
     assert not list(target.glob("ground/*.tmp*"))
+
+
+def test_the_aerial_ray_marcher_on_a_hand_made_block():
+    from cvgraph.data.synthcity.render import march
+
+    height = np.zeros((40, 40), np.float32)
+    height[10:20, 20:30] = 30.0  # a 30 m block: x 20–30 m, y 10–20 m
+    cam = np.array([5.5, 15.5, 50.0])
+    # (east, north, down per horizontal metre)
+    rays = np.array(
+        [
+            [1.0, 0.0, -1.0],  # over the west face (35.5 m there), onto the roof
+            [1.0, 0.0, -2.5],  # meets the west face 14.5 m away, 13.75 m up
+            [0.0, 1.0, -5.0],  # north: the ground 10 m away, y = 25.5 m
+            [1.0, 0.0, 0.2],  # up: nothing
+            [0.0, 0.0, -1.0],  # straight down
+        ]
+    )
+    kind, ix, iy, z, along, normal = march(height, cam, rays)
+    assert kind.tolist() == [0, 1, 0, 2, 0]
+    # The roof: the ray is down to 30 m 20 m east, at x = 25.5 m.
+    assert (ix[0], iy[0], z[0]) == (25, 15, 30.0)
+    # The west face of cell x = 20, facing west (−x), 15.5 m along it.
+    assert (ix[1], iy[1]) == (20, 15)
+    assert z[1] == pytest.approx(13.75)
+    assert along[1] == pytest.approx(15.5) and normal[1] == pytest.approx(np.pi)
+    assert (ix[2], iy[2], z[2]) == (5, 25, 0.0)
+    assert (ix[4], iy[4], z[4]) == (5, 15, 0.0)
