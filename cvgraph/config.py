@@ -99,6 +99,9 @@ class SynthCityConfig:
     extra_min_distance: float = 50.0  # m
     pairing_sigma: float = 3.65  # m per axis: |noise| = 4.58 ± 2.39 m, the paper's
     roof_matches_facade: float = 0.8  # probability a roof shares its facade's material
+    # Each capture's own exposure (gain 1 ± this) and white balance (± a third):
+    # ground and aerial images come from different cameras at different hours.
+    capture_exposure: float = 0.0
     camera_height: float = 2.0  # m, ground camera
     ground_height_px: int = 32
     ground_width_px: int = 64  # pinhole views; panoramas are 4× as wide

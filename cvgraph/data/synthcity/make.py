@@ -196,6 +196,11 @@ def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None
         disable=None,
         leave=False,
     )
+
+    def save(i: int, img: np.ndarray) -> None:
+        img = exposed(img, cfg.capture_exposure, [cfg.seed, kind == "aerial", i])
+        cv2.imwrite(str(tmp / f"{i:06d}.png"), img[..., ::-1])
+
     if kind == "ground":
         cam = GroundCamera(
             spec["fov_deg"], spec["width"], spec["height"], cfg.camera_height
@@ -203,7 +208,7 @@ def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None
         for start in range(0, len(xy), 64):
             sl = slice(start, start + 64)
             for i, img in zip(ids[sl], cam.render(city, xy[sl], yaw[sl]), strict=True):
-                cv2.imwrite(str(tmp / f"{i:06d}.png"), img[..., ::-1])
+                save(i, img)
             bar.update(len(ids[sl]))
     else:
         cam = AerialCamera(
@@ -213,11 +218,23 @@ def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None
         metres_px /= spec["width"]
         ground = prefiltered(city.colour, metres_px)
         for i in ids:
-            img = cam.render(city, ground, geotags[i], yaw[i])
-            cv2.imwrite(str(tmp / f"{i:06d}.png"), img[..., ::-1])
+            save(i, cam.render(city, ground, geotags[i], yaw[i]))
             bar.update(1)
     bar.close()
     os.replace(tmp, folder)
+
+
+def exposed(img: np.ndarray, amount: float, key: list) -> np.ndarray:
+    """``img`` as another camera at another hour took it: an exposure gain of
+    1 ± ``amount`` and a white balance of 1 ± ``amount``/3 per channel, drawn
+    from ``key`` alone (so every capture keeps its own, run after run)."""
+    if amount <= 0:
+        return img
+    rng = np.random.default_rng([int(k) for k in key])
+    gain = rng.uniform(1 - amount, 1 + amount) * rng.uniform(
+        1 - amount / 3, 1 + amount / 3, 3
+    )
+    return np.clip(img * gain.astype(np.float32), 0, 255).astype(np.uint8)
 
 
 def ensure_synthcity(

@@ -202,3 +202,18 @@ def test_the_aerial_ray_marcher_on_a_hand_made_block():
     assert along[1] == pytest.approx(15.5) and normal[1] == pytest.approx(np.pi)
     assert (ix[2], iy[2], z[2]) == (5, 25, 0.0)
     assert (ix[4], iy[4], z[4]) == (5, 15, 0.0)
+
+
+def test_each_capture_keeps_its_own_exposure():
+    from cvgraph.data.synthcity.make import exposed
+
+    img = np.full((4, 6, 3), 100, np.uint8)
+    assert exposed(img, 0.0, [0, 1, 5]) is img
+    a, b = exposed(img, 0.2, [0, 1, 5]), exposed(img, 0.2, [0, 1, 6])
+    np.testing.assert_array_equal(a, exposed(img, 0.2, [0, 1, 5]))  # reproducible
+    assert not np.array_equal(a, b)  # another capture, another exposure
+    gain = a[0, 0].astype(float) / 100
+    assert (
+        (gain > 0.8 * (1 - 0.2 / 3) - 0.01) & (gain < 1.2 * (1 + 0.2 / 3) + 0.01)
+    ).all()
+    assert (a == a[0, 0]).all()  # one gain per channel for the whole image
