@@ -95,7 +95,7 @@ class SynthCityConfig:
     test_poses: int = 867  # ... of which one continuous stretch is the test drive
     split: str = "paper"  # paper: unseen streets | interleaved: 2 train : 1 test
     interleave_block: int = 50  # poses per block in the interleaved split
-    extra_poses: int = 3000  # training-only poses ≥ extra_min_distance from test
+    extra_poses: int = 16000  # training-only poses ≥ extra_min_distance from test
     extra_min_distance: float = 50.0  # m
     pairing_sigma: float = 3.65  # m per axis: |noise| = 4.58 ± 2.39 m, the paper's
     roof_matches_facade: float = 0.8  # probability a roof shares its facade's material
@@ -116,7 +116,7 @@ class TrainConfig:
     """Training CVM-Net-I (``cvgraph train``)."""
 
     preset: str = "cpu"  # cpu | paper | tiny
-    epochs: int = 12
+    epochs: int = 9
     # Per call; when it runs out before the last epoch the command fails (and
     # resumes from its checkpoint next time): the epochs decide the model.
     time_budget_s: float | None = 3600.0
