@@ -92,8 +92,18 @@ def show(
     ax.set_aspect("equal")
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
-    ax.legend(loc="upper right", markerscale=4, fontsize=9, framealpha=0.85)
-    ax.set_title(f"{ds.name}: the drive's splits over the map", fontsize=11)
+    # Above the map, not on it: a pair can sit in any corner.
+    ax.legend(
+        loc="lower left",
+        bbox_to_anchor=(0.0, 1.0),
+        ncol=len(seqs),
+        markerscale=4,
+        fontsize=9,
+        frameon=False,
+    )
+    ax.set_title(
+        f"{ds.name}: the drive's splits over the map", fontsize=11, pad=24
+    )
     for k, i in enumerate(picks):
         pair = ds.aerial(a_var)
         row = pair.positions(ds.drive.aerial_id[[i]])[0]
@@ -110,7 +120,7 @@ def show(
             sub.set_xticks([])
             sub.set_yticks([])
             sub.set_title(title, fontsize=9, loc="left")
-    fig.subplots_adjust(left=0.05, right=0.99, top=0.95, bottom=0.06)
+    fig.subplots_adjust(left=0.05, right=0.99, top=0.93, bottom=0.06)
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.stem}.tmp{os.getpid()}.png")
