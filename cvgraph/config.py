@@ -17,6 +17,7 @@ from typing import Any
 import yaml
 
 from .errors import CvgraphError
+from .io import read_yaml
 
 
 @dataclass
@@ -298,12 +299,7 @@ def load_config(path: str | Path | None = None, overrides: list[str] = ()) -> Co
     cfg = Config()
     if path is not None:
         p = Path(path)
-        try:
-            data = yaml.safe_load(p.read_text())
-        except FileNotFoundError:
-            raise CvgraphError(f"config {p}: file not found") from None
-        except yaml.YAMLError as exc:
-            raise CvgraphError(f"config {p}: not valid YAML ({exc})") from None
+        data = read_yaml(p, "config")
         _merge(cfg, data or {}, "", f"config {p}")
     for text in overrides:
         _merge(cfg, parse_override(text), "", f"--set {text}")

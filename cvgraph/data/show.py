@@ -4,7 +4,6 @@ marked on the map where they were taken."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -14,6 +13,7 @@ import matplotlib.patheffects as effects
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ..io import atomic_file
 from .dataset import Dataset, read_image
 
 COLOURS = {"train": "#d62728", "test": "#1f5fd6", "extra": "#f0c020"}
@@ -101,9 +101,7 @@ def show(
         fontsize=9,
         frameon=False,
     )
-    ax.set_title(
-        f"{ds.name}: the drive's splits over the map", fontsize=11, pad=24
-    )
+    ax.set_title(f"{ds.name}: the drive's splits over the map", fontsize=11, pad=24)
     for k, i in enumerate(picks):
         pair = ds.aerial(a_var)
         row = pair.positions(ds.drive.aerial_id[[i]])[0]
@@ -121,10 +119,7 @@ def show(
             sub.set_yticks([])
             sub.set_title(title, fontsize=9, loc="left")
     fig.subplots_adjust(left=0.05, right=0.99, top=0.93, bottom=0.06)
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{os.getpid()}.png")
-    fig.savefig(tmp, dpi=110)
+    with atomic_file(out) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
-    os.replace(tmp, out)
-    return out
+    return Path(out)

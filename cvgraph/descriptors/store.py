@@ -9,13 +9,13 @@ model that made them.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import CvgraphError
+from ..io import atomic_file
 
 GROUND_KEYS = ("ground", "grd_global_descriptor", "grd_descriptors", "query")
 AERIAL_KEYS = ("aerial", "sat_global_descriptor", "sat_descriptors", "database")
@@ -34,15 +34,14 @@ class Descriptors:
         return self.ground.shape[1]
 
     def save(self, path: Path) -> Path:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.stem + f".tmp{os.getpid()}.npz")
-        np.savez(
-            tmp,
-            ground=self.ground.astype(np.float32),
-            aerial=self.aerial.astype(np.float32),
-            model=np.array(json.dumps(self.model)),
-        )
-        os.replace(tmp, path)
+        # A file object: np.savez would append ".npz" to a temporary's name.
+        with atomic_file(path) as tmp, tmp.open("wb") as fh:
+            np.savez(
+                fh,
+                ground=self.ground.astype(np.float32),
+                aerial=self.aerial.astype(np.float32),
+                model=np.array(json.dumps(self.model)),
+            )
         return path
 
 

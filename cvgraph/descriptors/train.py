@@ -7,7 +7,6 @@ import dataclasses
 import hashlib
 import json
 import logging
-import os
 import time
 from pathlib import Path
 
@@ -18,6 +17,7 @@ from tqdm import tqdm
 
 from ..errors import CvgraphError
 from ..evidence.recall import ranks_of_true_pairs, recall_at
+from ..io import atomic_file, write_json
 from .loss import soft_margin_triplet
 from .model import PRESETS, CVMNet
 from .pairs import Pairs
@@ -214,9 +214,8 @@ def train(
             "history": json.dumps(history),
             "spent": spent,
         }
-        tmp = ckpt.with_name(f"checkpoint.tmp{os.getpid()}")
-        torch.save(state, tmp)
-        os.replace(tmp, ckpt)
+        with atomic_file(ckpt) as tmp:
+            torch.save(state, tmp)
         this_call += time.perf_counter() - t0
         budget = cfg.time_budget_s
         if budget is not None and this_call >= budget and epoch + 1 < cfg.epochs:
@@ -228,9 +227,8 @@ def train(
                 f"command again to resume from {ckpt}, or raise "
                 "train.time_budget_s (null: no budget)"
             )
-    tmp = out_dir / f"model.tmp{os.getpid()}"
-    save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(tmp))
-    os.replace(tmp, out_dir / "model.safetensors")
+    with atomic_file(out_dir / "model.safetensors") as tmp:
+        save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(tmp))
     meta = {
         "preset": PRESETS[cfg.preset].as_dict(),
         "panorama": panorama,
@@ -238,8 +236,7 @@ def train(
         "history": history,
     }
     # model.json last: its presence is what marks a finished model.
-    tmp.write_text(json.dumps(meta, indent=2))
-    os.replace(tmp, out_dir / "model.json")
+    write_json(out_dir / "model.json", meta)
     ckpt.unlink(missing_ok=True)
     return meta
 

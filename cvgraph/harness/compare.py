@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import os
 import platform
 import shutil
 import subprocess
@@ -18,7 +17,8 @@ from tqdm import tqdm
 from .. import __version__
 from ..data.registry import resolve
 from ..errors import CvgraphError
-from .files import write_errors_csv, write_json, write_metrics_csv, write_tum
+from ..io import atomic_dir, write_json
+from .files import write_errors_csv, write_metrics_csv, write_tum
 from .metrics import METRIC_KEYS, step_errors, track_metrics
 from .scenario import evaluate, realisations
 
@@ -97,10 +97,8 @@ def run_comparison(
     ds = resolved.load()
     desc = _descriptors(resolved, ds, cfg, descriptors, progress)
 
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    (tmp / "trajectories").mkdir(parents=True)
-    try:
+    with atomic_dir(out) as tmp:
+        (tmp / "trajectories").mkdir()
         result = _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress)
         result["descriptors"] = desc.model
         result["dataset"] = {
@@ -118,11 +116,6 @@ def run_comparison(
         from ..plots.compare import draw_all
 
         draw_all(tmp)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     result["out"] = str(out)
     return result
 

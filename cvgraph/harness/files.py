@@ -4,7 +4,6 @@ metrics.csv, errors.csv, TUM trajectories (valid ``evo_ape`` input)."""
 from __future__ import annotations
 
 import csv
-import json
 from pathlib import Path
 
 import numpy as np
@@ -83,7 +82,3 @@ def read_errors_csv(path: Path) -> dict:
             for c in ERROR_COLUMNS[4:]:
                 block[c].append(float(row[c]))
     return {k: {c: np.array(v) for c, v in b.items()} for k, b in out.items()}
-
-
-def write_json(path: Path, data: dict) -> None:
-    path.write_text(json.dumps(data, indent=2, default=float))

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..errors import CvgraphError
 from ..harness.files import read_errors_csv, read_tum
+from . import save_figure
 
 COLOURS = {
     "dr": "0.55",
@@ -24,16 +25,6 @@ COLOURS = {
     "fg-fixed-lag": "tab:olive",
     "fg-smoother": "tab:red",
 }
-
-
-def _save(fig, folder: Path, name: str) -> list[Path]:
-    out = []
-    for ext in ("png", "pdf"):
-        path = folder / f"{name}.{ext}"
-        fig.savefig(path, dpi=130)
-        out.append(path)
-    plt.close(fig)
-    return out
 
 
 def _colour(method: str, i: int) -> str:
@@ -72,7 +63,7 @@ def trajectories(folder: Path, info: dict, split: str) -> list[Path]:
     ax.set_title(f"{split} drive, run 0")
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
-    return _save(fig, folder / "figures", f"trajectories_{split}")
+    return save_figure(fig, folder / "figures", f"trajectories_{split}")
 
 
 def error_bands(folder: Path, errors: dict, info: dict, split: str) -> list[Path]:
@@ -100,7 +91,7 @@ def error_bands(folder: Path, errors: dict, info: dict, split: str) -> list[Path
     for ax in axes[-1]:
         ax.set_xlabel("time (s)")
     fig.tight_layout()
-    return _save(fig, folder / "figures", f"error_bands_{split}")
+    return save_figure(fig, folder / "figures", f"error_bands_{split}")
 
 
 def error_cdf(folder: Path, errors: dict, info: dict, split: str) -> list[Path]:
@@ -116,7 +107,7 @@ def error_cdf(folder: Path, errors: dict, info: dict, split: str) -> list[Path]:
     ax.legend(fontsize=8)
     ax.set_title(f"{split} drive, all runs")
     fig.tight_layout()
-    return _save(fig, folder / "figures", f"error_cdf_{split}")
+    return save_figure(fig, folder / "figures", f"error_cdf_{split}")
 
 
 def draw_all(folder: Path) -> list[Path]:

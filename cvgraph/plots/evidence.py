@@ -3,7 +3,6 @@ database, and each split's fix error along its drive."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -11,6 +10,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+
+from ..io import atomic_file
 
 
 def draw_evidence(reports: dict, path: Path, bad_m: float = 25.0) -> Path:
@@ -50,8 +51,7 @@ def draw_evidence(reports: dict, path: Path, bad_m: float = 25.0) -> Path:
         ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     path = Path(path)
-    tmp = path.with_name(f".{path.stem}.tmp{os.getpid()}.png")
-    fig.savefig(tmp, dpi=120)
+    with atomic_file(path) as tmp:
+        fig.savefig(tmp, dpi=120, format="png")
     plt.close(fig)
-    os.replace(tmp, path)
     return path

@@ -15,6 +15,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..errors import CvgraphError
+from ..io import atomic_file
+from . import save_figure
 
 STUDY_AXES = {
     "dataset.altitude": "aerial altitude (m)",
@@ -49,15 +51,6 @@ def _by(rows: list[dict], *keys: str) -> dict:
     return out
 
 
-def _save(fig, folder: Path, name: str) -> list[Path]:
-    paths = []
-    for ext in ("png", "pdf"):
-        paths.append(folder / f"{name}.{ext}")
-        fig.savefig(paths[-1], dpi=130)
-    plt.close(fig)
-    return paths
-
-
 def _against(rows: list[dict], axis: str, folder: Path) -> list[Path]:
     study = _study(rows, axis)
     if not study:
@@ -86,7 +79,7 @@ def _against(rows: list[dict], axis: str, folder: Path) -> list[Path]:
         ax.set_xlabel(STUDY_AXES[axis])
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    return _save(fig, folder, f"against_{axis.split('.')[-1]}")
+    return save_figure(fig, folder, f"against_{axis.split('.')[-1]}")
 
 
 def _fmt(x: float, rows: list[dict], axis: str) -> str:
@@ -144,7 +137,7 @@ def _methods(rows: list[dict], folder: Path) -> list[Path]:
         ax.set_ylabel("mean error (m)")
         ax.tick_params(axis="x", rotation=30)
     fig.tight_layout()
-    return _save(fig, folder, "methods")
+    return save_figure(fig, folder, "methods")
 
 
 def draw_sweep(folder: Path) -> list[Path]:
@@ -159,7 +152,7 @@ def draw_sweep(folder: Path) -> list[Path]:
     out += _methods(rows, figs)
     pitch = pitch_table(rows)
     if pitch:
-        with (figs / "pitch.csv").open("w", newline="") as fh:
+        with atomic_file(figs / "pitch.csv") as tmp, tmp.open("w", newline="") as fh:
             w = csv.DictWriter(fh, list(pitch[0]))
             w.writeheader()
             w.writerows(pitch)

@@ -15,6 +15,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from ..errors import CvgraphError
+from ..io import atomic_file, write_json
 from .spec import Sweep
 from .tasks import descriptor_sets, prepare, run_cell
 
@@ -159,7 +160,7 @@ def run_sweep(
     for f in failures:
         logger.warning("sweep: cell failed: %s", f)
     table = write_table(store / sweep.name, done)
-    (store / sweep.name / "failures.json").write_text(json.dumps(failures, indent=2))
+    write_json(store / sweep.name / "failures.json", failures)
     return {
         "table": str(table),
         "rows": sum(1 for _ in open(table)) - 1,
@@ -183,15 +184,11 @@ def write_table(folder: Path, done: list[tuple[str, str]]) -> Path:
     if not rows:
         raise CvgraphError("sweep: no cell finished; nothing to tabulate")
     columns = list(dict.fromkeys(k for r in rows for k in r))
-    folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / f"results.csv.tmp{os.getpid()}"
-    with tmp.open("w", newline="") as fh:
+    with atomic_file(folder / "results.csv") as tmp, tmp.open("w", newline="") as fh:
         w = csv.DictWriter(fh, columns)
         w.writeheader()
         w.writerows(rows)
-    os.replace(tmp, folder / "results.csv")
     data = {c: [r.get(c) for r in rows] for c in columns}
-    ptmp = folder / f"results.parquet.tmp{os.getpid()}"
-    pq.write_table(pa.table(data), ptmp)
-    os.replace(ptmp, folder / "results.parquet")
+    with atomic_file(folder / "results.parquet") as tmp:
+        pq.write_table(pa.table(data), tmp)
     return folder / "results.csv"

@@ -9,10 +9,9 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
 from ..config import load_config
 from ..errors import CvgraphError
+from ..io import read_yaml
 
 KNOWN = {"name", "base", "runs", "grids", "splits", "threads"}
 
@@ -68,12 +67,7 @@ def _check_overrides(path: Path, items: dict) -> None:
 def load_sweep(path: str | Path) -> Sweep:
     """Parse and validate a sweep file."""
     p = Path(path)
-    try:
-        data = yaml.safe_load(p.read_text())
-    except FileNotFoundError:
-        raise CvgraphError(f"{p}: file not found") from None
-    except yaml.YAMLError as exc:
-        raise CvgraphError(f"{p}: not valid YAML ({exc})") from None
+    data = read_yaml(p)
     if not isinstance(data, dict):
         raise CvgraphError(f"{p}: a sweep file is a mapping")
     unknown = set(data) - KNOWN

@@ -14,6 +14,8 @@ import json
 import os
 from pathlib import Path
 
+from ..io import write_json
+
 # Settings that decide the descriptors; everything else only changes the runs.
 DESCRIPTOR_PREFIXES = ("dataset.", "synthcity.", "train.")
 # Bumped when a result's meaning changes for the same settings and weights
@@ -136,8 +138,5 @@ def run_cell(
                 **quality,
             }
         )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(out.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(rows, default=float))
-    os.replace(tmp, out)
+    write_json(out, rows, indent=None)
     return str(out)

@@ -14,7 +14,6 @@ import fcntl
 import hashlib
 import json
 import logging
-import os
 import shutil
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ...errors import CvgraphError
+from ...io import atomic_dir, atomic_file, write_json
 from ..dataset import FORMAT_VERSION
 from ..tables import read_table, write_table
 from .city import build_city
@@ -80,104 +80,95 @@ def _world(cfg):
     return city, drive, geotags, rng
 
 
-def _atomic_json(path: Path, data: dict) -> None:
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(data, indent=2))
-    os.replace(tmp, path)
-
-
 def _write_base(cfg, target: Path) -> None:
     city, drive, geotags, rng = _world(cfg)
-    tmp = target.with_name(target.name + f".tmp{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    route, extra = drive.route, drive.extra
-    n = len(route.t)
-    vel, (t_imu, acc, gyro) = kinematics(route.t, route.xy, cfg.imu_rate, rng)
-    write_table(
-        tmp / "poses.csv",
-        {
-            "id": np.arange(n),
-            "t": route.t,
-            "x": route.xy[:, 0],
-            "y": route.xy[:, 1],
-            "z": np.full(n, cfg.camera_height),
-            "yaw": route.yaw,
-            "split": drive.split,
-            "aerial_id": np.arange(n),
-        },
-    )
-    m = len(extra.t)
-    if m:
+    with atomic_dir(target) as tmp:
+        route, extra = drive.route, drive.extra
+        n = len(route.t)
+        vel, (t_imu, acc, gyro) = kinematics(route.t, route.xy, cfg.imu_rate, rng)
         write_table(
-            tmp / "extra_poses.csv",
+            tmp / "poses.csv",
             {
-                "id": n + np.arange(m),
-                "t": extra.t,
-                "x": extra.xy[:, 0],
-                "y": extra.xy[:, 1],
-                "z": np.full(m, cfg.camera_height),
-                "yaw": extra.yaw,
-                "split": np.array(["extra"] * m),
-                "aerial_id": n + np.arange(m),
+                "id": np.arange(n),
+                "t": route.t,
+                "x": route.xy[:, 0],
+                "y": route.xy[:, 1],
+                "z": np.full(n, cfg.camera_height),
+                "yaw": route.yaw,
+                "split": drive.split,
+                "aerial_id": np.arange(n),
             },
         )
-    write_table(
-        tmp / "velocity.csv",
-        {"t": route.t, "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2]},
-    )
-    write_table(
-        tmp / "imu.csv",
-        {
-            "t": t_imu,
-            "ax": acc[:, 0],
-            "ay": acc[:, 1],
-            "az": acc[:, 2],
-            "gx": gyro[:, 0],
-            "gy": gyro[:, 1],
-            "gz": gyro[:, 2],
-        },
-    )
-    write_table(
-        tmp / "aerial.csv",
-        {
-            k: np.zeros(0)
-            for k in ("id", "x", "y", "z", "yaw", "pitch", "altitude", "variant")
-        },
-    )
-    np.savez_compressed(
-        tmp / "geotags.npz", xy=geotags, yaw=np.r_[route.yaw, extra.yaw]
-    )
-    # Top-down map, north up: row 0 is the city's northern edge.
-    cv2.imwrite(str(tmp / "map.png"), city.colour[::-1, :, ::-1])
-    manifest = {
-        "format_version": FORMAT_VERSION,
-        "name": "synthcity",
-        "frame": {"units": "m", "axes": "x east, y north, z up", "origin": None},
-        "ground_variants": {},
-        "aerial_variants": {},
-        "counts": {
-            "poses": n,
-            "train": int((drive.split == "train").sum()),
-            "test": int((drive.split == "test").sum()),
-            "extra": m,
-        },
-        "area_m": [cfg.size_m, cfg.size_m],
-        "map": {
-            "file": "map.png",
-            "metres_per_px": 1.0,
-            "x0": 0.0,
-            "y_top": float(city.size),
-        },
-        "imu": IMU_NOTE,
-        "source": {
-            "generator": GENERATOR,
-            "config": dataclasses.asdict(cfg),
-            "seed": cfg.seed,
-        },
-    }
-    _atomic_json(tmp / "manifest.json", manifest)
-    os.replace(tmp, target)
+        m = len(extra.t)
+        if m:
+            write_table(
+                tmp / "extra_poses.csv",
+                {
+                    "id": n + np.arange(m),
+                    "t": extra.t,
+                    "x": extra.xy[:, 0],
+                    "y": extra.xy[:, 1],
+                    "z": np.full(m, cfg.camera_height),
+                    "yaw": extra.yaw,
+                    "split": np.array(["extra"] * m),
+                    "aerial_id": n + np.arange(m),
+                },
+            )
+        write_table(
+            tmp / "velocity.csv",
+            {"t": route.t, "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2]},
+        )
+        write_table(
+            tmp / "imu.csv",
+            {
+                "t": t_imu,
+                "ax": acc[:, 0],
+                "ay": acc[:, 1],
+                "az": acc[:, 2],
+                "gx": gyro[:, 0],
+                "gy": gyro[:, 1],
+                "gz": gyro[:, 2],
+            },
+        )
+        write_table(
+            tmp / "aerial.csv",
+            {
+                k: np.zeros(0)
+                for k in ("id", "x", "y", "z", "yaw", "pitch", "altitude", "variant")
+            },
+        )
+        np.savez_compressed(
+            tmp / "geotags.npz", xy=geotags, yaw=np.r_[route.yaw, extra.yaw]
+        )
+        # Top-down map, north up: row 0 is the city's northern edge.
+        cv2.imwrite(str(tmp / "map.png"), city.colour[::-1, :, ::-1])
+        manifest = {
+            "format_version": FORMAT_VERSION,
+            "name": "synthcity",
+            "frame": {"units": "m", "axes": "x east, y north, z up", "origin": None},
+            "ground_variants": {},
+            "aerial_variants": {},
+            "counts": {
+                "poses": n,
+                "train": int((drive.split == "train").sum()),
+                "test": int((drive.split == "test").sum()),
+                "extra": m,
+            },
+            "area_m": [cfg.size_m, cfg.size_m],
+            "map": {
+                "file": "map.png",
+                "metres_per_px": 1.0,
+                "x0": 0.0,
+                "y_top": float(city.size),
+            },
+            "imu": IMU_NOTE,
+            "source": {
+                "generator": GENERATOR,
+                "config": dataclasses.asdict(cfg),
+                "seed": cfg.seed,
+            },
+        }
+        write_json(tmp / "manifest.json", manifest)
 
 
 def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None:
@@ -186,42 +177,41 @@ def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None
     yaw = np.r_[drive.route.yaw, drive.extra.yaw]
     ids = np.arange(len(xy))
     folder = target / kind / name
-    tmp = folder.with_name(name + f".tmp{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
-    bar = tqdm(
-        total=len(xy),
-        desc=f"synthcity {kind} {name}",
-        unit="img",
-        disable=None,
-        leave=False,
-    )
-
-    def save(i: int, img: np.ndarray) -> None:
-        img = exposed(img, cfg.capture_exposure, [cfg.seed, kind == "aerial", i])
-        cv2.imwrite(str(tmp / f"{i:06d}.png"), img[..., ::-1])
-
-    if kind == "ground":
-        cam = GroundCamera(
-            spec["fov_deg"], spec["width"], spec["height"], cfg.camera_height
+    with atomic_dir(folder) as tmp:
+        bar = tqdm(
+            total=len(xy),
+            desc=f"synthcity {kind} {name}",
+            unit="img",
+            disable=None,
+            leave=False,
         )
-        for start in range(0, len(xy), 64):
-            sl = slice(start, start + 64)
-            for i, img in zip(ids[sl], cam.render(city, xy[sl], yaw[sl]), strict=True):
-                save(i, img)
-            bar.update(len(ids[sl]))
-    else:
-        cam = AerialCamera(
-            spec["altitude_m"], spec["pitch_deg"], spec["fov_deg"], spec["width"]
-        )
-        metres_px = 2 * spec["altitude_m"] * np.tan(np.radians(spec["fov_deg"]) / 2)
-        metres_px /= spec["width"]
-        ground = prefiltered(city.colour, metres_px)
-        for i in ids:
-            save(i, cam.render(city, ground, geotags[i], yaw[i]))
-            bar.update(1)
-    bar.close()
-    os.replace(tmp, folder)
+
+        def save(i: int, img: np.ndarray) -> None:
+            img = exposed(img, cfg.capture_exposure, [cfg.seed, kind == "aerial", i])
+            cv2.imwrite(str(tmp / f"{i:06d}.png"), img[..., ::-1])
+
+        if kind == "ground":
+            cam = GroundCamera(
+                spec["fov_deg"], spec["width"], spec["height"], cfg.camera_height
+            )
+            for start in range(0, len(xy), 64):
+                sl = slice(start, start + 64)
+                for i, img in zip(
+                    ids[sl], cam.render(city, xy[sl], yaw[sl]), strict=True
+                ):
+                    save(i, img)
+                bar.update(len(ids[sl]))
+        else:
+            cam = AerialCamera(
+                spec["altitude_m"], spec["pitch_deg"], spec["fov_deg"], spec["width"]
+            )
+            metres_px = 2 * spec["altitude_m"] * np.tan(np.radians(spec["fov_deg"]) / 2)
+            metres_px /= spec["width"]
+            ground = prefiltered(city.colour, metres_px)
+            for i in ids:
+                save(i, cam.render(city, ground, geotags[i], yaw[i]))
+                bar.update(1)
+        bar.close()
 
 
 def exposed(img: np.ndarray, amount: float, key: list) -> np.ndarray:
@@ -269,7 +259,7 @@ def ensure_synthcity(
             }
             _render_variant(cfg, target, "ground", name, spec)
             manifest["ground_variants"][name] = spec
-            _atomic_json(target / "manifest.json", manifest)
+            write_json(target / "manifest.json", manifest)
         for alt, pitch in aerials:
             name = aerial_variant(alt, pitch)
             if name in manifest["aerial_variants"]:
@@ -287,7 +277,7 @@ def ensure_synthcity(
             manifest["counts"][f"aerial_{name}"] = (
                 manifest["counts"]["poses"] + manifest["counts"]["extra"]
             )
-            _atomic_json(target / "manifest.json", manifest)
+            write_json(target / "manifest.json", manifest)
     return target
 
 
@@ -324,6 +314,5 @@ def _append_aerial_rows(target: Path, name: str, spec: dict) -> None:
         "variant": np.array([name] * n),
     }
     table = {k: np.concatenate([old[k], new[k]]) for k in cols}  # widens strings
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    write_table(tmp, table)
-    os.replace(tmp, path)
+    with atomic_file(path) as tmp:
+        write_table(tmp, table)

@@ -1,0 +1,90 @@
+"""The project's file chores, each done one way: writing a file or a folder
+so that no reader ever sees half of it, and reading YAML with the project's
+one-line errors.
+
+A temporary sibling (hidden, named by process and thread, ending ``.tmp`` so
+that no ``*.npz`` or ``*.json`` glob picks it up) is written and renamed onto
+the target when the block ends; when it raises, the temporary is removed and
+the target is left as it was.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from .errors import CvgraphError
+
+
+def _sibling(path: Path) -> Path:
+    return path.with_name(f".{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+
+
+@contextmanager
+def atomic_file(path: str | Path) -> Iterator[Path]:
+    """``with atomic_file(p) as tmp:`` write ``tmp``; it becomes ``p`` when the
+    block ends (replacing any old ``p``), and is removed if the block raises."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _sibling(path)
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+@contextmanager
+def atomic_dir(path: str | Path) -> Iterator[Path]:
+    """``with atomic_dir(d) as tmp:`` fill the empty folder ``tmp``; it becomes
+    ``d`` when the block ends (``d`` must not exist, or be empty), and is
+    removed with its contents if the block raises."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = _sibling(path)
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically."""
+    with atomic_file(path) as tmp:
+        tmp.write_text(text)
+    return Path(path)
+
+
+def write_json(path: str | Path, data: Any, indent: int | None = 2) -> Path:
+    """Write ``data`` as JSON atomically (numpy scalars as floats)."""
+    return write_text(path, json.dumps(data, indent=indent, default=float))
+
+
+def read_yaml(path: str | Path, what: str = "") -> Any:
+    """The parsed YAML of ``path``; a missing file or bad YAML is a
+    ``CvgraphError`` naming the file (``what`` prefixes it, e.g. ``"config"``)."""
+    p = Path(path)
+    name = f"{what} {p}" if what else str(p)
+    try:
+        return yaml.safe_load(p.read_text())
+    except FileNotFoundError:
+        raise CvgraphError(f"{name}: file not found") from None
+    except IsADirectoryError:
+        raise CvgraphError(f"{name}: is a folder, not a YAML file") from None
+    except UnicodeDecodeError:
+        raise CvgraphError(f"{name}: not a text file") from None
+    except yaml.YAMLError as exc:
+        raise CvgraphError(f"{name}: not valid YAML ({exc})") from None
