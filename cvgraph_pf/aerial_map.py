@@ -13,8 +13,10 @@ class AerialMap:
     """Geotags ``xy (N, 2)`` in metres and descriptors ``(N, D)``, one row per image.
 
     Descriptors keep their floating dtype (float32 is the norm); distances are
-    accumulated in that dtype and returned as float64. A KD-tree over the geotags
-    answers "which aerial image is nearest to each of these points".
+    accumulated in that dtype and returned as float64. Writable inputs are
+    copied; read-only ones (e.g. a read-only memory map) are used in place. A
+    KD-tree over the geotags answers "which aerial image is nearest to each of
+    these points".
     """
 
     def __init__(self, xy: object, descriptors: object) -> None:
@@ -39,10 +41,15 @@ class AerialMap:
         check_finite(desc, "AerialMap.descriptors")
         if desc.dtype not in (np.float32, np.float64):
             desc = desc.astype(np.float32)
-        self.xy = np.ascontiguousarray(xy_arr)
-        self.descriptors = np.ascontiguousarray(desc)
+        # The map never flips the caller's flags, and a caller writing to their
+        # array afterwards cannot change the map: a writable array is copied,
+        # a read-only one (a memory map, say) is kept as it is.
+        self.xy = np.array(xy_arr, dtype=np.float64, order="C")
         self.xy.setflags(write=False)
-        self.descriptors.setflags(write=False)
+        if desc.flags.writeable or not desc.flags.c_contiguous:
+            desc = np.array(desc, order="C")
+            desc.setflags(write=False)
+        self.descriptors = desc
         self.sq_norms = np.einsum(
             "ij,ij->i", self.descriptors, self.descriptors, dtype=np.float64
         )

@@ -4,6 +4,7 @@ cross-view evidence, resample, and report the weighted mean and covariance."""
 from __future__ import annotations
 
 import logging
+import re
 
 import numpy as np
 
@@ -259,7 +260,10 @@ class ParticleFilter:
 
     def _fallback(self, fix: Fix | None, reason: str) -> None:
         self.degenerate_steps += 1
-        log = logger.debug if reason in self._warned else logger.warning
-        self._warned.add(reason)
+        # Once per kind of reason: the numbers in a message (a cluster's
+        # support, say) change from step to step.
+        kind = re.sub(r"\d+(\.\d+)?", "#", reason)
+        log = logger.debug if kind in self._warned else logger.warning
+        self._warned.add(kind)
         log("particle filter: prediction only this step (%s)", reason)
         self._set_info(fix, reason, True, self._current_ess())

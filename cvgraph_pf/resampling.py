@@ -23,14 +23,21 @@ Resampler = Callable[..., np.ndarray]
 
 def _normalised(weights: object, validate: bool = True) -> np.ndarray:
     w = np.asarray(weights, dtype=np.float64)
-    if not validate:
-        return w / w.sum()
-    if w.ndim != 1 or w.size == 0:
-        raise CvgraphError(f"weights: expected a non-empty 1-D array, got {w.shape}")
-    if not np.isfinite(w).all() or (w < 0).any():
-        raise CvgraphError("weights: every weight must be finite and ≥ 0")
-    total = w.sum()
-    if total <= 0:
+    if validate:
+        if w.ndim != 1 or w.size == 0:
+            raise CvgraphError(
+                f"weights: expected a non-empty 1-D array, got {w.shape}"
+            )
+        if not np.isfinite(w).all() or (w < 0).any():
+            raise CvgraphError("weights: every weight must be finite and ≥ 0")
+    with np.errstate(over="ignore"):
+        total = w.sum()
+    if not np.isfinite(total):
+        # Finite weights near the float limit overflow their sum: divide by the
+        # largest first (what normalising in log space does).
+        w = w / w.max()
+        total = w.sum()
+    if validate and total <= 0:
         raise CvgraphError("weights: all weights are zero")
     return w / total
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -60,8 +61,23 @@ class Motion:
 
     @classmethod
     def isotropic(cls, delta: object, sigma: float) -> Motion:
-        """An increment with standard deviation ``sigma`` (m) on both axes."""
-        return cls(delta, _isotropic(sigma, "Motion sigma"))
+        """An increment with standard deviation ``sigma`` (m) on both axes.
+
+        Cheap in a loop: the covariance and its factor are built once per
+        ``sigma`` (the same arrays the general constructor would build)."""
+        s = positive(sigma, "Motion sigma", allow_zero=True)
+        cov, chol = _isotropic_factors(s)
+        motion = object.__new__(cls)
+        object.__setattr__(motion, "delta", _frozen(vector2(delta, "Motion.delta")))
+        object.__setattr__(motion, "cov", cov)
+        object.__setattr__(motion, "chol", chol)
+        return motion
+
+
+@functools.lru_cache(maxsize=64)
+def _isotropic_factors(sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    probe = Motion(np.zeros(2), _isotropic(sigma, "Motion sigma"))
+    return probe.cov, probe.chol
 
 
 @dataclass(frozen=True, eq=False)

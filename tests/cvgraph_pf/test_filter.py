@@ -251,3 +251,42 @@ def test_no_evidence_is_not_degenerate(small_map):
     filt.start(pf.Gaussian.isotropic([5.0, 5.0], 1.0))
     b = filt.step(pf.Motion.isotropic([1.0, 1.0], 0.1), None)
     assert not b.degenerate and b.reason == "no evidence"
+
+
+class _Counting:
+    """A likelihood whose reason carries a changing count, as PPF's does."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def log_likelihood(self, particles, evidence, aerial_map):
+        self.calls += 1
+        return pf.Update(None, None, f"largest cluster has {self.calls} < 99")
+
+
+def test_a_kind_of_degenerate_step_warns_once(small_map, caplog):
+    filt = pf.ParticleFilter(small_map, _Counting(), n_particles=20, rng=0)
+    filt.start(pf.Gaussian.isotropic([5.0, 5.0], 1.0))
+    q = np.ones(4, dtype=np.float32)
+    with caplog.at_level(logging.WARNING, logger="cvgraph_pf"):
+        for _ in range(5):
+            filt.step(None, q)
+        filt.step(None, np.full(4, np.nan, dtype=np.float32))
+    warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warnings) == 2, warnings  # one per kind, not one per count
+    assert "has 1 < 99" in warnings[0] and "not finite" in warnings[1]
+    assert filt.degenerate_steps == 6
+
+
+def test_isotropic_motion_is_the_general_one():
+    for sigma in (0.0, 1.0, 3.7, 1e-3):
+        fast = pf.Motion.isotropic([1.0, -2.0], sigma)
+        general = pf.Motion([1.0, -2.0], np.eye(2) * sigma * sigma)
+        assert np.array_equal(fast.cov, general.cov)
+        assert np.array_equal(fast.chol, general.chol)
+        assert np.array_equal(fast.delta, general.delta)
+        assert not fast.cov.flags.writeable and not fast.delta.flags.writeable
+    with pytest.raises(pf.CvgraphError, match="Motion sigma"):
+        pf.Motion.isotropic([0.0, 0.0], -1.0)
+    with pytest.raises(pf.CvgraphError, match=r"Motion\.delta"):
+        pf.Motion.isotropic([0.0, np.nan], 1.0)

@@ -111,3 +111,15 @@ def test_bad_weights_are_named(weights, message):
 def test_unknown_resampler_lists_the_known_ones():
     with pytest.raises(CvgraphError, match=r"unknown 'bogus'.*sus, systematic"):
         get_resampler("bogus")
+
+
+@pytest.mark.parametrize("name", sorted(RESAMPLERS))
+def test_weights_near_the_float_limit_resample_as_their_proportions(name):
+    huge = np.array([1e308, 1e308, 5e307])  # their sum overflows to inf
+    rng = np.random.default_rng(0)
+    idx = RESAMPLERS[name](huge, rng, 5000)
+    counts = np.bincount(idx, minlength=3) / 5000
+    np.testing.assert_allclose(counts, [0.4, 0.4, 0.2], atol=0.03)
+    assert ess(huge) == pytest.approx(1 / (0.4**2 + 0.4**2 + 0.2**2))
+    # SUS gives each particle the floor or ceiling of n·w: here exactly 2, 2, 1.
+    assert sus(huge, np.random.default_rng(1), 5).tolist() == [0, 0, 1, 1, 2]

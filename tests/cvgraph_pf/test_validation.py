@@ -102,3 +102,18 @@ def test_cvgraph_pf_source_imports_nothing_of_cvgraph():
             "torch",
         ):
             assert banned not in text, f"{path.name} mentions {banned!r}"
+
+
+def test_aerial_map_leaves_the_callers_arrays_alone():
+    xy = np.array([[0.0, 0.0], [10.0, 0.0]])
+    desc = np.eye(2, dtype=np.float32)
+    amap = pf.AerialMap(xy, desc)
+    assert xy.flags.writeable and desc.flags.writeable  # never flipped
+    xy[0] = 99.0  # the caller's later writes do not reach the map
+    desc[0, 0] = 5.0
+    assert amap.xy[0].tolist() == [0.0, 0.0] and amap.descriptors[0, 0] == 1.0
+    assert amap.nearest(np.array([[1.0, 0.0]]))[0].tolist() == [0]
+    assert not amap.xy.flags.writeable and not amap.descriptors.flags.writeable
+    frozen = np.eye(2, dtype=np.float32)
+    frozen.setflags(write=False)  # read-only (a memory map, say): used in place
+    assert pf.AerialMap(xy, frozen).descriptors is frozen
