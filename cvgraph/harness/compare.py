@@ -20,7 +20,7 @@ from ..errors import CvgraphError
 from ..io import atomic_dir, write_json
 from .files import write_errors_csv, write_metrics_csv, write_tum
 from .metrics import METRIC_KEYS, step_errors, track_metrics
-from .scenario import evaluate, realisations
+from .scenario import evaluate, realisations, step_interval
 
 logger = logging.getLogger("cvgraph")
 
@@ -138,11 +138,12 @@ def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> di
         quality[split] = report.summary()
         truth, yaw, t = seq.xy, seq.yaw, seq.t
         runs_ = realisations(seq, evidence, amap, cfg, runs, start)
+        step_s = step_interval(seq)
         write_tum(tmp / "trajectories" / f"{split}_ground_truth.tum", t, truth, yaw)
         for method in methods:
             per_run = []
             for run in runs_:
-                track = evaluate(method, cfg, amap, evidence, run)
+                track = evaluate(method, cfg, amap, evidence, run, step_s)
                 m = track_metrics(truth, track.mean, track.cov, yaw, track.step_s)
                 per_run.append(m)
                 per_run_all.append(

@@ -15,6 +15,8 @@ from ..graph import FactorGraphLocalizer, FixModel
 
 Factory = Callable[..., object]  # (cfg, aerial_map, rng) -> Estimator
 _REGISTRY: dict[str, Factory] = {}
+# Built-in factories that also need the drive's step interval (s).
+_TIMED: set[str] = set()
 
 
 def register(name: str, factory: Factory) -> None:
@@ -53,7 +55,7 @@ def _ppf(cfg):
 
 
 def _graph(mode: str) -> Factory:
-    def make(cfg, amap, rng):
+    def make(cfg, amap, rng, step_s: float):
         g = cfg.graph
         fixes = FixModel(
             k=cfg.ppf.k,
@@ -72,7 +74,7 @@ def _graph(mode: str) -> Factory:
             kernel,
             g.kernel_width,
             g.lag_s,
-            1.0 / cfg.synthcity.image_rate,
+            step_s,
             g.gnc,
         )
 
@@ -85,11 +87,13 @@ register("ppf", _filter(_ppf))
 register("fg-isam2", _graph("isam2"))
 register("fg-fixed-lag", _graph("fixed_lag"))
 register("fg-smoother", _graph("smoother"))
+_TIMED.update({"fg-isam2", "fg-fixed-lag", "fg-smoother"})
 SMOOTHED = {"fg-smoother"}
 
 
-def build(name: str, cfg, amap, rng):
-    """The estimator ``name`` for this config and aerial map."""
+def build(name: str, cfg, amap, rng, step_s: float):
+    """The estimator ``name`` for this config and aerial map, on a drive whose
+    steps are ``step_s`` seconds apart."""
     if name not in _REGISTRY and name in cfg.compare.custom:
         target = cfg.compare.custom[name]
         module, _, attr = target.partition(":")
@@ -102,6 +106,8 @@ def build(name: str, cfg, amap, rng):
     if name not in _REGISTRY:
         known = ", ".join([*_REGISTRY, *cfg.compare.custom])
         raise CvgraphError(f"compare.methods: unknown method '{name}' (known: {known})")
+    if name in _TIMED:
+        return _REGISTRY[name](cfg, amap, rng, step_s)
     return _REGISTRY[name](cfg, amap, rng)
 
 

@@ -39,10 +39,24 @@ def realisations(
     return out
 
 
-def evaluate(method: str, cfg, amap: pf.AerialMap, evidence, run: Run) -> Track:
-    """One method on one run; its own randomness seeded from (seed, run, method)."""
+def step_interval(seq) -> float:
+    """The drive's step interval (s): the median of its timestamps' differences,
+    to the microsecond (the precision the dataset format stores)."""
+    dt = np.diff(np.asarray(seq.t, dtype=np.float64))
+    if dt.size == 0 or not np.isfinite(dt).all() or (dt <= 0).any():
+        raise CvgraphError(
+            f"{seq.name}: timestamps must increase from pose to pose (column t)"
+        )
+    return round(float(np.median(dt)), 6)
+
+
+def evaluate(
+    method: str, cfg, amap: pf.AerialMap, evidence, run: Run, step_s: float
+) -> Track:
+    """One method on one run of a drive whose steps are ``step_s`` apart; its
+    own randomness seeded from (seed, run, method)."""
     rng = np.random.default_rng([cfg.seed, run.index, zlib.crc32(method.encode())])
-    est = registry.build(method, cfg, amap, rng)
+    est = registry.build(method, cfg, amap, rng, step_s)
     track = run_estimator(est, run, evidence, smoothed=registry.smoothed(method))
     if not np.isfinite(track.mean).all():
         raise CvgraphError(f"{method}: produced a non-finite estimate")

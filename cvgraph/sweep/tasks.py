@@ -100,7 +100,7 @@ def run_cell(
     if out.is_file():
         return str(out)
     from ..harness.metrics import track_metrics
-    from ..harness.scenario import evaluate, realisations
+    from ..harness.scenario import evaluate, realisations, step_interval
 
     cfg = _config(sets, data_root, threads)
     rows = []
@@ -122,7 +122,7 @@ def run_cell(
         realisation = realisations(
             seq, evidence, amap, cfg, run + 1, cfg.start.mode, only=run
         )[0]
-        track = evaluate(method, cfg, amap, evidence, realisation)
+        track = evaluate(method, cfg, amap, evidence, realisation, step_interval(seq))
         m = track_metrics(seq.xy, track.mean, track.cov, seq.yaw, track.step_s)
         lo, hi = m.pop("nees_bounds")
         rows.append(

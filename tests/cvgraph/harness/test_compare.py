@@ -156,7 +156,7 @@ def test_bad_requests_fail_cleanly(monkeypatch, tmp_path, capsys):
     assert "no AirSim recordings" in capsys.readouterr().err
     assert not (tmp_path / "r").exists()
     with pytest.raises(CvgraphError, match="unknown method 'ekf'"):
-        methods.build("ekf", load_config(), None, None)
+        methods.build("ekf", load_config(), None, None, 0.2)
 
 
 def test_a_custom_estimator_from_config(city, monkeypatch, capsys):

@@ -1,0 +1,63 @@
+"""Same seeds, same numbers: every method of ``cvgraph compare`` on a tiny city
+(both starts, 2 runs), printed as sorted JSON without the timings, so that two
+commits can be compared byte for byte:
+
+    python benchmarks/same_numbers.py > a.json     # at one commit
+    python benchmarks/same_numbers.py > b.json     # at another
+    cmp a.json b.json
+
+The city, the network and the descriptors are made from nothing in a
+temporary folder each time (about a minute on 2 cores).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from testdata import TINY_CITY
+
+from cvgraph.config import load_config
+from cvgraph.data.synthcity.make import ensure_synthcity
+from cvgraph.harness.compare import run_comparison
+
+METHODS = ["dr", "ppf", "capf", "fg-isam2", "fg-fixed-lag", "fg-smoother"]
+SETS = [
+    "train.preset=tiny",
+    "train.epochs=3",
+    "train.kmeans_init=false",
+    "train.val_poses=20",
+    "filter.n_particles=100",
+]
+TIMINGS = {"step_ms", "wall_s"}
+
+
+def main() -> None:
+    root = Path(tempfile.mkdtemp(prefix="cvgraph-same-"))
+    os.environ["CVGRAPH_DATA"] = str(root / "cache")
+    path = ensure_synthcity(TINY_CITY, [120], [(50.0, -50.0)], root / "data")
+    out = {}
+    for start in ("known", "unknown"):
+        result = run_comparison(
+            load_config(None, SETS),
+            str(path),
+            METHODS,
+            2,
+            start,
+            root / f"out-{start}",
+            progress=False,
+        )
+        for m in result["metrics"]:
+            key = f"{start}/{m['method']}/{m['split']}"
+            out[key] = {k: v for k, v in m.items() if k not in TIMINGS}
+        out[f"{start}/evidence"] = result["evidence"]
+    print(json.dumps(out, sort_keys=True, indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main()
