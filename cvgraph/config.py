@@ -16,6 +16,8 @@ from typing import Any
 
 import yaml
 
+import cvgraph_pf as pf
+
 from .errors import CvgraphError
 from .io import read_yaml
 
@@ -53,18 +55,9 @@ class PPFConfig:
     k: int = 20
     sigma_o: list[float] = field(default_factory=lambda: [3.0, 3.0])
     sigma_o_is: str = "variance"  # variance | std: how to read sigma_o
-    bandwidth: float = 20.0  # m, mean-shift window (the paper does not give it)
+    bandwidth: float = pf.DEFAULT_BANDWIDTH  # m, mean-shift window (not in the paper)
     min_support: int = 1
     gate: float | None = None
-
-    def sigma_o_cov(self) -> list[list[float]]:
-        """Σo as a 2×2 covariance in m², whichever way ``sigma_o`` is read."""
-        if len(self.sigma_o) != 2:
-            raise CvgraphError(f"ppf.sigma_o: expected two values, got {self.sigma_o}")
-        diag = (
-            [s * s for s in self.sigma_o] if self.sigma_o_is == "std" else self.sigma_o
-        )
-        return [[diag[0], 0.0], [0.0, diag[1]]]
 
 
 @dataclass
@@ -98,7 +91,7 @@ class SynthCityConfig:
     interleave_block: int = 50  # poses per block in the interleaved split
     extra_poses: int = 16000  # training-only poses ≥ extra_min_distance from test
     extra_min_distance: float = 50.0  # m
-    pairing_sigma: float = 3.65  # m per axis: |noise| = 4.58 ± 2.39 m, the paper's
+    pairing_sigma: float = pf.PAPER_PAIRING_SIGMA  # m per axis: |noise| 4.58 ± 2.39 m
     roof_matches_facade: float = 0.8  # probability a roof shares its facade's material
     # Each capture's own exposure (gain 1 ± this) and white balance (± a third):
     # ground and aerial images come from different cameras at different hours.
@@ -160,7 +153,7 @@ class GraphConfig:
     floor_sigma: float = 3.0  # m
     spread_weight: float = 4.0
     correlation_steps: float = 15.0
-    pairing_sigma: float = 3.65  # m
+    pairing_sigma: float = pf.PAPER_PAIRING_SIGMA  # m, the floor of a fix's spread
     clusters: int = 1
     lag_s: float = 20.0  # fixed-lag window
     gnc: bool = False  # the smoother with GNC (truncated least squares)

@@ -1,12 +1,19 @@
 """cvgraph_pf — the particle filter of Dixit, Verma & Tokekar for cross-view
 localisation (PPF and CAPF), standalone: numpy, scipy and scikit-learn only."""
 
+from ._config import settings_for
 from .aerial_map import AerialMap
 from .contract import Estimator
 from .errors import CvgraphError
 from .evidence import DescriptorEvidence, Evidence
 from .filter import ParticleFilter, prior_from_query
-from .fixes import Fix, cluster_fixes, mean_shift
+from .fixes import (
+    DEFAULT_BANDWIDTH,
+    PAPER_PAIRING_SIGMA,
+    Fix,
+    cluster_fixes,
+    mean_shift,
+)
 from .likelihoods import CAPF, PPF, Likelihood, Update
 from .resampling import RESAMPLERS, ess, get_resampler
 from .state import Belief, Gaussian, Motion
@@ -15,6 +22,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CAPF",
+    "DEFAULT_BANDWIDTH",
+    "PAPER_PAIRING_SIGMA",
     "PPF",
     "RESAMPLERS",
     "AerialMap",
@@ -34,4 +43,5 @@ __all__ = [
     "get_resampler",
     "mean_shift",
     "prior_from_query",
+    "settings_for",
 ]

@@ -8,18 +8,17 @@ import re
 
 import numpy as np
 
+from ._config import settings_for
 from ._validate import float_array, positive, positive_int
 from .aerial_map import AerialMap
 from .errors import CvgraphError
 from .evidence import as_evidence
-from .fixes import Fix
+from .fixes import DEFAULT_BANDWIDTH, Fix
 from .likelihoods import Likelihood
 from .resampling import get_resampler
 from .state import Belief, Gaussian, Motion
 
 logger = logging.getLogger("cvgraph_pf")
-
-DEFAULT_BANDWIDTH = 20.0
 
 
 def _generator(rng: np.random.Generator | int | None) -> np.random.Generator:
@@ -100,6 +99,21 @@ class ParticleFilter:
         self._ess = float("nan")
         self.degenerate_steps = 0
         self._warned: set[str] = set()
+
+    @classmethod
+    def from_config(
+        cls,
+        conf: object,
+        aerial_map: AerialMap,
+        likelihood: Likelihood,
+        rng: np.random.Generator | int | None = None,
+    ) -> ParticleFilter:
+        """``n_particles``, ``resampler`` and ``resample_below_ess`` from any
+        object or mapping that has them (the rest keep their defaults)."""
+        own = settings_for(cls.__init__, conf)
+        for name in ("aerial_map", "likelihood", "rng"):
+            own.pop(name, None)
+        return cls(aerial_map, likelihood, rng=rng, **own)
 
     # --- state -----------------------------------------------------------------
     def _require_started(self) -> None:

@@ -19,6 +19,13 @@ import numpy as np
 from ._validate import float_array, positive
 from .errors import CvgraphError
 
+# The mean-shift window (m) of every fix: the paper does not give it.
+DEFAULT_BANDWIDTH = 20.0
+# An isotropic 2-D Gaussian with this σ (m) has a Rayleigh-distributed magnitude
+# of 4.58 ± 2.39 m, close to the 4.58 ± 2.44 m AirSim desync between a ground
+# image and its aerial geotag that the paper reports.
+PAPER_PAIRING_SIGMA = 3.65
+
 
 @dataclass(frozen=True, eq=False)
 class Fix:

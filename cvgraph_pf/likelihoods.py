@@ -7,11 +7,12 @@ from typing import Protocol
 
 import numpy as np
 
+from ._config import settings_for
 from ._validate import covariance2, float_array, positive, positive_int
 from .aerial_map import AerialMap
 from .errors import CvgraphError
 from .evidence import Evidence
-from .fixes import Fix
+from .fixes import DEFAULT_BANDWIDTH, Fix
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,9 +37,16 @@ class Likelihood(Protocol):
     ) -> Update: ...
 
 
-def measurement_cov(sigma_o: object) -> np.ndarray:
-    """Σo from a scalar variance, two diagonal variances, or a 2×2 matrix (m²)."""
+def measurement_cov(sigma_o: object, sigma_o_is: str = "variance") -> np.ndarray:
+    """Σo from a scalar variance, two diagonal variances, or a 2×2 matrix (m²);
+    with ``sigma_o_is="std"``, from one or two standard deviations (m)."""
     arr = float_array(sigma_o, "PPF sigma_o")
+    if sigma_o_is not in ("variance", "std"):
+        raise CvgraphError(f"PPF sigma_o_is: 'variance' or 'std', got {sigma_o_is!r}")
+    if sigma_o_is == "std":
+        if arr.ndim == 2:
+            raise CvgraphError("PPF sigma_o: as std, give a scalar or two values")
+        arr = arr * arr
     if arr.ndim == 0:
         arr = np.eye(2) * positive(float(arr), "PPF sigma_o")
     elif arr.shape == (2,):
@@ -53,7 +61,8 @@ class PPF:
     """Prediction-based weighting: ``w_i ∝ exp(-½ (z − p_i)ᵀ Σo⁻¹ (z − p_i))``.
 
     ``z`` is the mean of the largest mean-shift cluster of the top-``k`` geotags.
-    ``sigma_o`` is Σo in m² (the paper's diag(3, 3) read as variances).
+    ``sigma_o`` is Σo in m² (the paper's diag(3, 3) read as variances), or
+    standard deviations in m with ``sigma_o_is="std"``.
     Options beyond the paper, off by default: ``min_support`` rejects a fix whose
     cluster has fewer members; ``gate`` rejects a fix more than ``gate``
     Mahalanobis units from every particle. A rejected fix leaves the step to
@@ -64,19 +73,23 @@ class PPF:
         self,
         k: int = 20,
         sigma_o: object = 3.0,
-        bandwidth: float = 20.0,
+        bandwidth: float = DEFAULT_BANDWIDTH,
         min_support: int = 1,
         gate: float | None = None,
-        backend: str = "numpy",
+        sigma_o_is: str = "variance",
     ) -> None:
         self.k = positive_int(k, "PPF k")
-        self.sigma_o = measurement_cov(sigma_o)
+        self.sigma_o = measurement_cov(sigma_o, sigma_o_is)
         self.bandwidth = positive(bandwidth, "PPF bandwidth")
         self.min_support = positive_int(min_support, "PPF min_support")
         self.gate = None if gate is None else positive(gate, "PPF gate")
-        self.backend = backend
         self._info = np.linalg.inv(self.sigma_o)
         self.last_fix: Fix | None = None
+
+    @classmethod
+    def from_config(cls, conf: object) -> PPF:
+        """From any object or mapping with (some of) the constructor's names."""
+        return cls(**settings_for(cls.__init__, conf))
 
     def __repr__(self) -> str:
         return (
@@ -119,6 +132,11 @@ class CAPF:
             None if max_reach is None else positive(max_reach, "CAPF max_reach")
         )
         self.eps = positive(eps, "CAPF eps")
+
+    @classmethod
+    def from_config(cls, conf: object) -> CAPF:
+        """From any object or mapping with (some of) the constructor's names."""
+        return cls(**settings_for(cls.__init__, conf))
 
     def __repr__(self) -> str:
         return f"CAPF(max_reach={self.max_reach})"

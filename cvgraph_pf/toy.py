@@ -13,11 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .aerial_map import AerialMap
+from .fixes import PAPER_PAIRING_SIGMA
 from .state import Gaussian, Motion
-
-# An isotropic 2-D Gaussian with this σ has a Rayleigh-distributed magnitude of
-# 4.58 ± 2.39 m, close to the 4.58 ± 2.44 m AirSim desync the paper reports.
-PAPER_PAIRING_SIGMA = 3.65
 
 
 @dataclass(frozen=True, eq=False)

@@ -12,7 +12,14 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import X
 
-from cvgraph_pf import Belief, Gaussian, Motion
+from cvgraph_pf import (
+    DEFAULT_BANDWIDTH,
+    PAPER_PAIRING_SIGMA,
+    Belief,
+    Gaussian,
+    Motion,
+    settings_for,
+)
 from cvgraph_pf.evidence import Evidence
 from cvgraph_pf.fixes import Fix
 
@@ -75,13 +82,23 @@ class FixModel:
     """
 
     k: int = 20
-    bandwidth: float = 20.0
-    pairing_sigma: float = 3.65
+    bandwidth: float = DEFAULT_BANDWIDTH
+    pairing_sigma: float = PAPER_PAIRING_SIGMA
     floor_sigma: float = 3.0
     min_support: int = 3
     clusters: int = 1
     spread_weight: float = 4.0
     correlation_steps: float = 15.0
+
+    @classmethod
+    def from_config(cls, graph: object, ppf: object | None = None) -> FixModel:
+        """From the graph's settings, with the fix's ``k`` and ``bandwidth`` from
+        the PPF's (the graph and the PPF share one fix); unset fields keep
+        their defaults."""
+        own = settings_for(cls, graph)
+        if ppf is not None:
+            own.update({n: getattr(ppf, n) for n in ("k", "bandwidth")})
+        return cls(**own)
 
     def covariance(self, fix: Fix) -> np.ndarray:
         n = max(fix.support, 1)
@@ -124,6 +141,23 @@ class FactorGraphLocalizer:
         self.lag_s, self.dt, self.gnc = lag_s, dt, gnc
         robust(gaussian(np.eye(2)), kernel, kernel_width)  # validate the kernel now
         self._started = False
+
+    @classmethod
+    def from_config(
+        cls, graph: object, mode: str, dt: float, ppf: object | None = None
+    ) -> FactorGraphLocalizer:
+        """The localizer in ``mode`` for a drive of ``dt``-second steps, from the
+        graph's settings (``kernel: none`` is no kernel) and the PPF's fix."""
+        own = settings_for(cls, graph)
+        if own.get("kernel") == "none":
+            own["kernel"] = None
+        own.pop("fixes", None)
+        return cls(
+            mode=mode,
+            fixes=FixModel.from_config(graph, ppf),
+            dt=dt,
+            **{k: v for k, v in own.items() if k not in ("mode", "dt")},
+        )
 
     # --- contract -------------------------------------------------------------
     def start(self, prior: Gaussian) -> Belief:

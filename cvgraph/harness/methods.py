@@ -11,7 +11,7 @@ import numpy as np
 import cvgraph_pf as pf
 
 from ..errors import CvgraphError
-from ..graph import FactorGraphLocalizer, FixModel
+from ..graph import FactorGraphLocalizer
 
 Factory = Callable[..., object]  # (cfg, aerial_map, rng) -> Estimator
 _REGISTRY: dict[str, Factory] = {}
@@ -41,49 +41,21 @@ class DeadReckoning:
 
 def _filter(likelihood: Callable) -> Factory:
     def make(cfg, amap, rng):
-        f = cfg.filter
-        return pf.ParticleFilter(
-            amap, likelihood(cfg), f.n_particles, f.resampler, f.resample_below_ess, rng
-        )
+        return pf.ParticleFilter.from_config(cfg.filter, amap, likelihood(cfg), rng)
 
     return make
 
 
-def _ppf(cfg):
-    p = cfg.ppf
-    return pf.PPF(p.k, p.sigma_o_cov(), p.bandwidth, p.min_support, p.gate)
-
-
 def _graph(mode: str) -> Factory:
     def make(cfg, amap, rng, step_s: float):
-        g = cfg.graph
-        fixes = FixModel(
-            k=cfg.ppf.k,
-            bandwidth=cfg.ppf.bandwidth,
-            pairing_sigma=g.pairing_sigma,
-            floor_sigma=g.floor_sigma,
-            min_support=g.min_support,
-            clusters=g.clusters,
-            spread_weight=g.spread_weight,
-            correlation_steps=g.correlation_steps,
-        )
-        kernel = None if g.kernel == "none" else g.kernel
-        return FactorGraphLocalizer(
-            mode,
-            fixes,
-            kernel,
-            g.kernel_width,
-            g.lag_s,
-            step_s,
-            g.gnc,
-        )
+        return FactorGraphLocalizer.from_config(cfg.graph, mode, step_s, cfg.ppf)
 
     return make
 
 
 register("dr", lambda cfg, amap, rng: DeadReckoning())
-register("capf", _filter(lambda cfg: pf.CAPF(cfg.capf.max_reach)))
-register("ppf", _filter(_ppf))
+register("capf", _filter(lambda cfg: pf.CAPF.from_config(cfg.capf)))
+register("ppf", _filter(lambda cfg: pf.PPF.from_config(cfg.ppf)))
 register("fg-isam2", _graph("isam2"))
 register("fg-fixed-lag", _graph("fixed_lag"))
 register("fg-smoother", _graph("smoother"))

@@ -3,6 +3,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import cvgraph_pf as pf
 from cvgraph.config import Config, load_config, parse_override
 from cvgraph.errors import CvgraphError
 
@@ -18,13 +19,13 @@ def test_paper_yaml_holds_the_papers_numbers_and_equals_the_defaults():
     assert cfg.start.unknown_k == 20
     assert cfg.odometry.sigma == 1.0
     assert cfg.ppf.k == 20
-    np.testing.assert_array_equal(cfg.ppf.sigma_o_cov(), np.diag([3.0, 3.0]))
+    np.testing.assert_array_equal(pf.PPF.from_config(cfg.ppf).sigma_o, np.eye(2) * 3)
     assert cfg.runs == 5
 
 
 def test_sigma_o_read_as_std_squares_it():
     cfg = load_config(overrides=["ppf.sigma_o_is=std"])
-    np.testing.assert_array_equal(cfg.ppf.sigma_o_cov(), np.diag([9.0, 9.0]))
+    np.testing.assert_array_equal(pf.PPF.from_config(cfg.ppf).sigma_o, np.eye(2) * 9)
 
 
 def test_overrides_are_typed():
