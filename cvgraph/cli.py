@@ -69,65 +69,14 @@ def _cmd_dataset_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _dataset_info(name: str, cfg) -> dict:
-    from .data.registry import resolve
-
-    resolved = resolve(name, cfg)
-    ds = resolved.load()
-    if resolved.source == "kitti_imu":
-        return {
-            "name": name,
-            "path": str(ds.root),
-            "splits": {"complete": len(ds.gps_t)},
-            "imu_samples": len(ds.imu.t),
-            "gps_fixes": len(ds.gps_t),
-            "duration_s": float(ds.imu.t[-1] - ds.imu.t[0]),
-            "variants": {},
-            "n_aerial": {},
-        }
-    splits = {s: len(ds.split(s)) for s in ("complete", "train", "test")}
-    if ds.extra is not None:
-        splits["extra"] = len(ds.extra)
-    return {
-        "name": name,
-        "path": str(ds.root),
-        "splits": splits,
-        "evaluation_splits": list(resolved.splits),
-        "variants": {
-            "ground": list(ds.ground_variants),
-            "aerial": list(ds.aerial_variants),
-        },
-        "selected": {
-            "ground": resolved.ground_variant,
-            "aerial": resolved.aerial_variant,
-        },
-        "n_aerial": {v: len(ds.aerial(v)) for v in ds.aerial_variants},
-        "area_m": ds.manifest.get("area_m"),
-    }
-
-
 def _cmd_dataset_info(args: argparse.Namespace) -> int:
     import json
 
     from .config import load_config
+    from .data.info import dataset_info, format_info
 
-    info = _dataset_info(args.name, load_config(args.config, args.overrides))
-    if args.json:
-        print(json.dumps(info, indent=2))
-        return 0
-    print(f"{info['name']}: {info['path']}")
-    if "imu_samples" in info:
-        print(
-            f"  {info['imu_samples']} IMU samples, {info['gps_fixes']} GPS fixes, "
-            f"{info['duration_s']:.0f} s"
-        )
-        return 0
-    print("  poses: " + ", ".join(f"{k} {v}" for k, v in info["splits"].items()))
-    print(f"  ground variants: {', '.join(info['variants']['ground'])}")
-    for v, n in info["n_aerial"].items():
-        print(f"  aerial {v}: {n} images")
-    if info["area_m"]:
-        print(f"  area: {info['area_m'][0]:.0f} m × {info['area_m'][1]:.0f} m")
+    info = dataset_info(args.name, load_config(args.config, args.overrides))
+    print(json.dumps(info, indent=2) if args.json else format_info(info))
     return 0
 
 
@@ -190,52 +139,20 @@ def _cmd_recall(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    import numpy as np
-
-    from .evidence.report import evidence_report, split_inputs
+    from .evidence.report import format_recall, recall_json, recall_reports
     from .plots.evidence import draw_evidence
 
     cfg, resolved, ds = _resolved_dataset(args)
     d = _descriptors(args, cfg, resolved, ds)
-    train_xy = ds.split("train").xy
-    if ds.extra is not None:
-        train_xy = np.vstack([train_xy, ds.extra.xy])
-    reports = {}
-    for s in resolved.splits:
-        inputs = split_inputs(ds, s, resolved.aerial_variant, d, cfg.evidence)
-        far = train_xy if s == "test" else None
-        reports[s] = evidence_report(
-            ds, s, resolved.aerial_variant, d, inputs, cfg, far_from=far
-        )
-    splits = {s: {**r.recall, **r.accuracy.as_dict()} for s, r in reports.items()}
-    head = splits.get("test") or next(iter(splits.values()))
-    out = {**head, "dataset": str(ds.root), "descriptors": d.model, "splits": splits}
+    reports = recall_reports(ds, resolved, d, cfg)
+    out = recall_json(reports, ds, d)
     plot = Path(args.plot or f"recall-{Path(args.dataset).name}.png")
     out["plot"] = str(draw_evidence(reports, plot))
     if args.json:
         print(json.dumps(out, indent=2))
-        return 0
-    for s, r in splits.items():
-        line = (
-            f"{s:9s} recall@top-1% {r['recall_top1pct']:.3f}  "
-            f"@top-10% {r['recall_top10pct']:.3f}  ({r['n_queries']} queries, "
-            f"{r['n_aerial']} aerial images: database {r['database']})"
-        )
-        far = r.get("beyond_50m")
-        if far and far["n_queries"]:
-            line += (
-                f"\n          >50 m from training: {far['recall_top1pct']:.3f} / "
-                f"{far['recall_top10pct']:.3f} ({far['n_queries']} queries)"
-            )
-        print(line)
-        print(
-            f"          fix within 10 / 25 / 50 m: {r['fix_within_10m']:.3f} / "
-            f"{r['fix_within_25m']:.3f} / {r['fix_within_50m']:.3f}  "
-            f"top-1 within 25 m: {r['top1_within_25m']:.3f}  median fix error "
-            f"{r['median_fix_error']:.1f} m  runs > 25 m off: mean "
-            f"{r['mean_bad_run']:.1f}, longest {r['longest_bad_run']} steps"
-        )
-    print(f"figure: {plot}")
+    else:
+        print(format_recall(out["splits"]))
+        print(f"figure: {plot}")
     return 0
 
 
@@ -262,6 +179,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     from .config import load_config
     from .harness.compare import run_comparison
+    from .harness.report import compare_json, compare_tables
+    from .plots.compare import draw_all
 
     cfg = load_config(args.config, args.overrides)
     methods = args.methods.split(",") if args.methods else cfg.compare.methods
@@ -279,82 +198,14 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         out,
         args.descriptors,
         progress=not (args.quiet or args.json),
+        finish=draw_all,
     )
     wall = time.perf_counter() - t0
     if args.json:
-        from .harness.metrics import METRIC_KEYS
-
-        keep = ("method", "split", "runs", *METRIC_KEYS, "nees_bounds")
-        metrics = [{k: r[k] for k in keep if k in r} for r in result["metrics"]]
-        print(
-            json.dumps(
-                {
-                    "metrics": metrics,
-                    "out": result["out"],
-                    "wall_s": wall,
-                    "start": start,
-                    "dataset": result["dataset"],
-                    "evidence": result["evidence"],
-                },
-                indent=2,
-            )
-        )
-        return 0
-    _print_table(result, wall)
+        print(json.dumps(compare_json(result, wall, start), indent=2))
+    else:
+        print(compare_tables(result, wall))
     return 0
-
-
-def _print_table(result: dict, wall: float) -> None:
-    splits = result["splits"]
-    by = {(r["method"], r["split"]): r for r in result["metrics"]}
-    runs = result["metrics"][0]["runs"]
-    print(f"Localisation error, m (mean ± std over steps, averaged over {runs} runs)")
-    head = "| method | " + " | ".join(
-        f"{s} ({by[(result['methods'][0], s)]['n_steps']} steps)" for s in splits
-    )
-    print(head + " |")
-    print("|---|" + "---:|" * len(splits))
-    for m in result["methods"]:
-        cells = [
-            f"{by[(m, s)]['mean_error']:.2f} ± {by[(m, s)]['std_error']:.2f}"
-            for s in splits
-        ]
-        print(f"| {m} | " + " | ".join(cells) + " |")
-    print()
-    print(f"Evidence (evidence.database = {result['dataset']['database']})")
-    print(
-        "| split | database | recall@1 % / 10 % | fix within 10 / 25 / 50 m "
-        "| median fix error | longest run > 25 m |"
-    )
-    print("|---|---:|---:|---:|---:|---:|")
-    for s in splits:
-        e = result["evidence"][s]
-        print(
-            f"| {s} | {e['n_aerial']} images "
-            f"| {e['recall_top1pct']:.3f} / {e['recall_top10pct']:.3f} "
-            f"| {e['fix_within_10m']:.2f} / {e['fix_within_25m']:.2f} / "
-            f"{e['fix_within_50m']:.2f} | {e['median_fix_error']:.1f} m "
-            f"| {e['longest_bad_run']} steps |"
-        )
-    print()
-    print("Consistency and speed")
-    print(
-        "| method | split | inside ±3σ x / y | NEES (95 % bounds) "
-        "| within 5 / 10 / 25 m | ms/step |"
-    )
-    print("|---|---|---:|---:|---:|---:|")
-    for m in result["methods"]:
-        for s in splits:
-            r = by[(m, s)]
-            lo, hi = r["nees_bounds"]
-            band = f"{r['within_3sigma_x']:.3f} / {r['within_3sigma_y']:.3f}"
-            near = (
-                f"{r['within_5m']:.2f} / {r['within_10m']:.2f} / {r['within_25m']:.2f}"
-            )
-            nees = f"{r['nees']:.3g} ({lo:.2f}–{hi:.2f})"
-            print(f"| {m} | {s} | {band} | {nees} | {near} | {r['step_ms']:.2f} |")
-    print()
-    print(f"results: {result['out']}  ({wall:.0f} s)")
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:

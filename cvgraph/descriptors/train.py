@@ -16,11 +16,11 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 from ..errors import CvgraphError
-from ..evidence.recall import ranks_of_true_pairs, recall_at
 from ..io import atomic_file, write_json
 from .loss import soft_margin_triplet
 from .model import PRESETS, CVMNet
 from .pairs import Pairs
+from .recall import ranks_of_true_pairs, recall_at
 
 logger = logging.getLogger("cvgraph")
 MEAN, STD = 0.45, 0.25

@@ -1,53 +1,11 @@
-"""Retrieval recall at top-p % of the database, as the paper defines it: a query
-counts when fewer than ⌊p·N⌋ + 1 database images are strictly closer to it than
-its true pair (ties do not count against it)."""
+"""Recall of a dataset's split against the database that localises it (the
+measure itself is ``cvgraph.descriptors.recall``)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..errors import CvgraphError
-
-
-def ranks_of_true_pairs(
-    queries: np.ndarray, database: np.ndarray, pair: np.ndarray, block: int = 2048
-) -> np.ndarray:
-    """For each query, how many database rows are strictly closer (L2) than its
-    pair ``database[pair[i]]``."""
-    q = np.asarray(queries, dtype=np.float32)
-    db = np.asarray(database, dtype=np.float32)
-    pair = np.asarray(pair)
-    if q.ndim != 2 or db.ndim != 2 or q.shape[1] != db.shape[1]:
-        raise CvgraphError(f"recall: shapes {q.shape} and {db.shape} do not match")
-    if pair.shape != (len(q),) or pair.min() < 0 or pair.max() >= len(db):
-        raise CvgraphError("recall: every query needs a pair index into the database")
-    db_sq = np.einsum("ij,ij->i", db, db, dtype=np.float64)
-    out = np.empty(len(q), dtype=np.int64)
-    for s in range(0, len(q), block):
-        qb = q[s : s + block].astype(np.float64)
-        d2 = (
-            db_sq[None, :]
-            - 2.0 * qb @ db.T.astype(np.float64)
-            + (qb**2).sum(1)[:, None]
-        )
-        true = d2[np.arange(len(qb)), pair[s : s + block]]
-        out[s : s + block] = (d2 < true[:, None] - 1e-9).sum(axis=1)
-    return out
-
-
-def recall_at(ranks: np.ndarray, n_database: int, percent: float) -> float:
-    """Share of queries whose true pair is within the top ``percent`` % of N."""
-    allowed = int(np.floor(percent / 100.0 * n_database)) + 1
-    return float(np.mean(np.asarray(ranks) < allowed))
-
-
-def recall_curve(
-    ranks: np.ndarray, n_database: int, percents: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
-    """Recall against top-k % of the database (default 0.1 … 100 %)."""
-    if percents is None:
-        percents = np.r_[np.arange(0.1, 1.0, 0.1), np.arange(1, 101, 1.0)]
-    return percents, np.array([recall_at(ranks, n_database, p) for p in percents])
+from ..descriptors.recall import ranks_of_true_pairs, recall_at, recall_curve
 
 
 def split_recall(

@@ -65,3 +65,58 @@ def evidence_report(
     rec = split_recall(ds, split, aerial_variant, desc, database, far_from=far_from)
     errors = fix_errors(inputs.evidence, inputs.seq.xy, cfg.ppf.k, cfg.ppf.bandwidth)
     return EvidenceReport(split, database, rec, summarise(errors), errors)
+
+
+def recall_reports(ds, resolved, desc, cfg) -> dict[str, EvidenceReport]:
+    """``cvgraph recall``: every evaluation split's report; the test split's
+    recall also for its queries more than 50 m from any training pose."""
+    train_xy = ds.split("train").xy
+    if ds.extra is not None:
+        train_xy = np.vstack([train_xy, ds.extra.xy])
+    reports = {}
+    for s in resolved.splits:
+        inputs = split_inputs(ds, s, resolved.aerial_variant, desc, cfg.evidence)
+        far = train_xy if s == "test" else None
+        reports[s] = evidence_report(
+            ds, s, resolved.aerial_variant, desc, inputs, cfg, far_from=far
+        )
+    return reports
+
+
+def recall_json(reports: dict[str, EvidenceReport], ds, desc) -> dict:
+    """The ``--json`` answer: the test split's figures at the top level (the
+    first split's without one), every split's under ``splits``."""
+    splits = {s: {**r.recall, **r.accuracy.as_dict()} for s, r in reports.items()}
+    head = splits.get("test") or next(iter(splits.values()))
+    return {
+        **head,
+        "dataset": str(ds.root),
+        "descriptors": desc.model,
+        "splits": splits,
+    }
+
+
+def format_recall(splits: dict[str, dict]) -> str:
+    """The lines ``cvgraph recall`` prints for each split."""
+    lines = []
+    for s, r in splits.items():
+        line = (
+            f"{s:9s} recall@top-1% {r['recall_top1pct']:.3f}  "
+            f"@top-10% {r['recall_top10pct']:.3f}  ({r['n_queries']} queries, "
+            f"{r['n_aerial']} aerial images: database {r['database']})"
+        )
+        far = r.get("beyond_50m")
+        if far and far["n_queries"]:
+            line += (
+                f"\n          >50 m from training: {far['recall_top1pct']:.3f} / "
+                f"{far['recall_top10pct']:.3f} ({far['n_queries']} queries)"
+            )
+        lines.append(line)
+        lines.append(
+            f"          fix within 10 / 25 / 50 m: {r['fix_within_10m']:.3f} / "
+            f"{r['fix_within_25m']:.3f} / {r['fix_within_50m']:.3f}  "
+            f"top-1 within 25 m: {r['top1_within_25m']:.3f}  median fix error "
+            f"{r['median_fix_error']:.1f} m  runs > 25 m off: mean "
+            f"{r['mean_bad_run']:.1f}, longest {r['longest_bad_run']} steps"
+        )
+    return "\n".join(lines)

@@ -8,6 +8,7 @@ import logging
 import platform
 import shutil
 import subprocess
+from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -81,8 +82,13 @@ def run_comparison(
     out: Path,
     descriptors: Path | None = None,
     progress: bool = True,
+    finish: Callable[[Path], object] | None = None,
 ) -> dict:
-    """Run the comparison and write ``out`` (complete, or not at all)."""
+    """Run the comparison and write ``out`` (complete, or not at all).
+
+    ``finish(folder)`` runs on the finished folder before it is published
+    (the command line draws the figures there), so that a failure in it
+    leaves nothing behind either."""
     if out.exists():
         raise CvgraphError(f"{out}: already exists; choose another --out or remove it")
     if runs < 1:
@@ -113,9 +119,8 @@ def run_comparison(
             shutil.copyfile(ds.root / meta["file"], tmp / "map.png")
             result["map"] = meta
         write_json(tmp / "results.json", result)
-        from ..plots.compare import draw_all
-
-        draw_all(tmp)
+        if finish is not None:
+            finish(tmp)
     result["out"] = str(out)
     return result
 

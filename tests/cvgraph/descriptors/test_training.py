@@ -11,9 +11,9 @@ from cvgraph.data import load_dataset
 from cvgraph.data.synthcity.make import ensure_synthcity
 from cvgraph.descriptors import train as train_mod
 from cvgraph.descriptors.pairs import Pairs, load_pairs, training_pairs
+from cvgraph.descriptors.recall import ranks_of_true_pairs, recall_at
 from cvgraph.descriptors.train import embed, load_model, train
 from cvgraph.errors import CvgraphError
-from cvgraph.evidence.recall import ranks_of_true_pairs, recall_at
 
 
 def _toy_pairs(n=32, seed=0):

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
+from cvgraph.descriptors.recall import ranks_of_true_pairs, recall_at, recall_curve
 from cvgraph.evidence.index import AerialIndex
-from cvgraph.evidence.recall import ranks_of_true_pairs, recall_at, recall_curve
 from cvgraph.evidence.steps import DriveEvidence
 from cvgraph_pf import AerialMap, DescriptorEvidence
 

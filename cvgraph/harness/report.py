@@ -1,0 +1,75 @@
+"""What ``cvgraph compare`` prints: its tables as text, its ``--json`` summary."""
+
+from __future__ import annotations
+
+from .metrics import METRIC_KEYS
+
+
+def compare_json(result: dict, wall: float, start: str) -> dict:
+    """The ``--json`` summary of a comparison."""
+    keep = ("method", "split", "runs", *METRIC_KEYS, "nees_bounds")
+    return {
+        "metrics": [{k: r[k] for k in keep if k in r} for r in result["metrics"]],
+        "out": result["out"],
+        "wall_s": wall,
+        "start": start,
+        "dataset": result["dataset"],
+        "evidence": result["evidence"],
+    }
+
+
+def compare_tables(result: dict, wall: float) -> str:
+    """The printed tables of ``cvgraph compare``: error, evidence, consistency."""
+    lines: list[str] = []
+    add = lines.append
+    splits = result["splits"]
+    by = {(r["method"], r["split"]): r for r in result["metrics"]}
+    runs = result["metrics"][0]["runs"]
+    add(f"Localisation error, m (mean ± std over steps, averaged over {runs} runs)")
+    head = "| method | " + " | ".join(
+        f"{s} ({by[(result['methods'][0], s)]['n_steps']} steps)" for s in splits
+    )
+    add(head + " |")
+    add("|---|" + "---:|" * len(splits))
+    for m in result["methods"]:
+        cells = [
+            f"{by[(m, s)]['mean_error']:.2f} ± {by[(m, s)]['std_error']:.2f}"
+            for s in splits
+        ]
+        add(f"| {m} | " + " | ".join(cells) + " |")
+    add("")
+    add(f"Evidence (evidence.database = {result['dataset']['database']})")
+    add(
+        "| split | database | recall@1 % / 10 % | fix within 10 / 25 / 50 m "
+        "| median fix error | longest run > 25 m |"
+    )
+    add("|---|---:|---:|---:|---:|---:|")
+    for s in splits:
+        e = result["evidence"][s]
+        add(
+            f"| {s} | {e['n_aerial']} images "
+            f"| {e['recall_top1pct']:.3f} / {e['recall_top10pct']:.3f} "
+            f"| {e['fix_within_10m']:.2f} / {e['fix_within_25m']:.2f} / "
+            f"{e['fix_within_50m']:.2f} | {e['median_fix_error']:.1f} m "
+            f"| {e['longest_bad_run']} steps |"
+        )
+    add("")
+    add("Consistency and speed")
+    add(
+        "| method | split | inside ±3σ x / y | NEES (95 % bounds) "
+        "| within 5 / 10 / 25 m | ms/step |"
+    )
+    add("|---|---|---:|---:|---:|---:|")
+    for m in result["methods"]:
+        for s in splits:
+            r = by[(m, s)]
+            lo, hi = r["nees_bounds"]
+            band = f"{r['within_3sigma_x']:.3f} / {r['within_3sigma_y']:.3f}"
+            near = (
+                f"{r['within_5m']:.2f} / {r['within_10m']:.2f} / {r['within_25m']:.2f}"
+            )
+            nees = f"{r['nees']:.3g} ({lo:.2f}–{hi:.2f})"
+            add(f"| {m} | {s} | {band} | {nees} | {near} | {r['step_ms']:.2f} |")
+    add("")
+    add(f"results: {result['out']}  ({wall:.0f} s)")
+    return "\n".join(lines)
