@@ -15,7 +15,7 @@ from .errors import CvgraphError
 from .evidence import as_evidence
 from .fixes import DEFAULT_BANDWIDTH, Fix
 from .likelihoods import Likelihood
-from .resampling import get_resampler
+from .resampling import ess, get_resampler
 from .state import Belief, Gaussian, Motion
 
 logger = logging.getLogger("cvgraph_pf")
@@ -228,7 +228,7 @@ class ParticleFilter:
         total = w.sum()
         log_w -= top + np.log(total)
         self._log_w = log_w
-        self._set_info(upd.fix, None, False, float(total * total / (w @ w)))
+        self._set_info(upd.fix, None, False, ess(w, validate=False))
 
     def resample(self) -> None:
         """Draw M particles by the configured scheme; weights become equal."""
@@ -259,8 +259,7 @@ class ParticleFilter:
 
     # --- bookkeeping -----------------------------------------------------------
     def _current_ess(self) -> float:
-        w = np.exp(self._log_w)
-        return float(1.0 / np.dot(w, w))
+        return ess(np.exp(self._log_w), validate=False)
 
     def _set_info(
         self, fix: Fix | None, reason: str | None, degenerate: bool, ess: float

@@ -129,7 +129,7 @@ def get_resampler(name: str) -> Resampler:
         raise CvgraphError(f"resampler: unknown '{name}' (known: {known})") from None
 
 
-def ess(weights: object) -> float:
+def ess(weights: object, validate: bool = True) -> float:
     """Effective sample size ``1 / Σ wᵢ²`` of the normalised weights."""
-    w = _normalised(weights)
+    w = _normalised(weights, validate)
     return float(1.0 / np.dot(w, w))

@@ -149,12 +149,6 @@ class AerialImages:
     def image_path(self, i: int) -> Path:
         return self.root / "aerial" / self.variant / f"{int(self.ids[i]):06d}.png"
 
-    def with_descriptors(self, descriptors: np.ndarray):
-        """A ``cvgraph_pf.AerialMap`` over these geotags."""
-        from cvgraph_pf import AerialMap
-
-        return AerialMap(self.xy, descriptors)
-
 
 @dataclass(frozen=True, eq=False)
 class Dataset:

@@ -208,7 +208,7 @@ class FactorGraphLocalizer:
                 )
             self.t += 1
             key, prev = X(self.t), X(self.t - 1)
-            guess = self._latest() + motion.delta
+            guess = self._belief_mean + motion.delta
             if self.odometry == "pose2":
                 if not isinstance(motion, PoseMotion):
                     raise CvgraphError("step: the pose2 odometry needs a PoseMotion")
@@ -276,9 +276,6 @@ class FactorGraphLocalizer:
                 pose.theta(), marginal
             )
         return np.asarray(read()), np.asarray(marginal)
-
-    def _latest(self) -> np.ndarray:
-        return self._belief_mean
 
     def _solve(self, fix: Fix | None) -> Belief:
         key = X(self.t)

@@ -77,9 +77,3 @@ def run_estimator(estimator, run: Run, evidence, smoothed: bool = False) -> Trac
         beliefs = estimator.track()
         times[-1] += time.perf_counter() - t0
     return Track.from_beliefs(beliefs, np.array(times))
-
-
-def dead_reckoning(run: Run) -> np.ndarray:
-    """The start mean plus the noisy increments."""
-    deltas = np.array([m.delta for m in run.motions])
-    return np.vstack([run.prior.mean, run.prior.mean + np.cumsum(deltas, axis=0)])

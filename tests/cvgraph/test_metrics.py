@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
 
+from cvgraph.harness.methods import DeadReckoning
 from cvgraph.harness.metrics import track_metrics
-from cvgraph.harness.runs import dead_reckoning, draw_runs
+from cvgraph.harness.runs import draw_runs, run_estimator
 
 
 def test_metrics_on_a_hand_made_track():
@@ -30,6 +31,12 @@ def test_runs_share_noise_per_run_and_differ_between_runs():
     truth = np.c_[np.arange(10.0), np.zeros(10)]
     a = draw_runs(truth, 3, 1.0, 4.0, seed=7)
     b = draw_runs(truth, 3, 1.0, 4.0, seed=7)
-    np.testing.assert_array_equal(dead_reckoning(a[1]), dead_reckoning(b[1]))
-    assert not np.allclose(dead_reckoning(a[0]), dead_reckoning(a[1]))
+
+    def dr(run):
+        return run_estimator(DeadReckoning(), run, [None] * len(truth)).mean
+
+    np.testing.assert_array_equal(dr(a[1]), dr(b[1]))
+    assert not np.allclose(dr(a[0]), dr(a[1]))
+    deltas = np.array([m.delta for m in a[1].motions])
+    np.testing.assert_allclose(dr(a[1])[-1], a[1].prior.mean + deltas.sum(axis=0))
     np.testing.assert_allclose(a[0].prior.cov, 16 * np.eye(2))

@@ -1,9 +1,12 @@
 import json
+import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 from testdata import TINY_CITY
 
+import cvgraph_pf as pf
 from cvgraph.cli import main
 from cvgraph.config import load_config
 from cvgraph.data.synthcity.make import ensure_synthcity
@@ -11,6 +14,8 @@ from cvgraph.errors import CvgraphError
 from cvgraph.harness import compare as compare_mod
 from cvgraph.harness import methods
 from cvgraph.harness.files import read_errors_csv, read_tum
+
+ROOT = Path(__file__).resolve().parents[3]
 
 TINY = [
     "--set",
@@ -60,20 +65,18 @@ def test_compare_end_to_end_on_a_tiny_city(city, monkeypatch, capsys):
     assert result["out"] == str(out)
     methods_seen = {(m["method"], m["split"]) for m in result["metrics"]}
     assert len(methods_seen) == 12  # 6 methods × complete and test
+    blocks = read_errors_csv(out / "errors.csv")
     for m in result["metrics"]:
-        for key in (
-            "method",
-            "split",
-            "n_steps",
-            "mean_error",
-            "std_error",
-            "rmse",
-            "within_3sigma_x",
-            "within_3sigma_y",
-            "nees",
-            "step_ms",
-        ):
-            assert key in m
+        # Every printed figure is what the per-step errors on disk give.
+        runs = [blocks[(m["split"], m["method"], r)] for r in (0, 1)]
+        err = [np.hypot(b["ex"], b["ey"]) for b in runs]
+        assert m["mean_error"] == pytest.approx(np.mean([e.mean() for e in err]), 1e-4)
+        assert m["rmse"] == pytest.approx(
+            np.mean([np.sqrt((e**2).mean()) for e in err]), 1e-4
+        )
+        inside = [np.mean(np.abs(b["ex"]) <= 3 * b["sx"]) for b in runs]
+        assert m["within_3sigma_x"] == pytest.approx(np.mean(inside), abs=1e-3)
+        assert m["rmse"] >= m["mean_error"] > 0 and m["nees"] > 0
     by = {(m["method"], m["split"]): m for m in result["metrics"]}
     assert (
         by[("capf", "test")]["n_steps"] == 60
@@ -81,7 +84,10 @@ def test_compare_end_to_end_on_a_tiny_city(city, monkeypatch, capsys):
     )
     # Files a researcher can read without cvgraph.
     info = json.loads((out / "results.json").read_text())
-    assert info["git_sha"] is None or len(info["git_sha"]) == 40
+    head = subprocess.run(
+        ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=ROOT
+    ).stdout.strip()
+    assert info["git_sha"] == (head or None)
     assert (
         info["config"]["filter"]["n_particles"] == 100 and "numpy" in info["versions"]
     )
@@ -98,11 +104,37 @@ def test_compare_end_to_end_on_a_tiny_city(city, monkeypatch, capsys):
         np.testing.assert_array_equal(t, t_gt)
         errs.append(np.linalg.norm(xy - gt, axis=1).mean())
     assert np.mean(errs) == pytest.approx(by[("capf", "test")]["mean_error"], abs=1e-4)
-    blocks = read_errors_csv(out / "errors.csv")
     assert len(blocks[("test", "fg-isam2", 1)]["ex"]) == 60
-    # Dead reckoning is the noisy odometry: every method sees the same noise.
-    dr = read_tum(out / "trajectories" / "test_dr_run0.tum")[1]
-    assert np.linalg.norm(dr[-1] - gt[-1]) > 0.1
+
+
+SEEN: list = []  # what each _Recorder was given, in the order they ran
+
+
+class _Recorder:
+    """An estimator that remembers the odometry and the prior it was given."""
+
+    def start(self, prior):
+        self.deltas = [prior.mean.copy()]
+        SEEN.append(self.deltas)
+        return pf.Belief(prior.mean, prior.cov)
+
+    def step(self, motion, evidence):
+        if motion is not None:
+            self.deltas.append(motion.delta.copy())
+        return pf.Belief(self.deltas[0], np.eye(2))
+
+
+def test_every_method_sees_the_same_noise_and_start(city, monkeypatch, capsys):
+    SEEN.clear()
+    for name in ("rec-a", "rec-b"):
+        methods.register(name, lambda cfg, amap, rng: _Recorder())
+    _compare(city, monkeypatch, capsys, "--methods", "rec-a,rec-b")
+    # Per split: rec-a runs 0, 1, then rec-b runs 0, 1.
+    for split in range(2):
+        a0, a1, b0, b1 = (np.array(x) for x in SEEN[4 * split : 4 * split + 4])
+        np.testing.assert_array_equal(a0, b0)
+        np.testing.assert_array_equal(a1, b1)
+        assert not np.allclose(a0, a1)  # runs are different realisations
 
 
 def test_plot_redraws_from_the_files_alone(city, monkeypatch, capsys):
