@@ -1,4 +1,4 @@
-# The paper's defaults (Dixit, Verma & Tokekar; see shared/PAPER.md).
+# The paper's defaults (Dixit, Verma & Tokekar, "Evaluation of Cross-View Matching to Improve Ground Vehicle Localization with Aerial Perception"; docs/design.md lists where each number comes from).
 # These equal cvgraph.config.Config's defaults; a test checks both.
 seed: 0
 runs: 5                    # filter runs averaged per setting

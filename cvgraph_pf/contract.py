@@ -1,4 +1,4 @@
-"""The estimator contract every localiser in cvgraph meets (DESIGN.md)."""
+"""The estimator contract every localiser in cvgraph meets (docs/design.md)."""
 
 from __future__ import annotations
 
