@@ -28,6 +28,21 @@ def _sibling(path: Path) -> Path:
     return path.with_name(f".{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
 
 
+def leftovers(folder: str | Path) -> list[Path]:
+    """The temporaries that killed writers left in ``folder`` (only safe to
+    remove while no writer can be live, e.g. under the folder's lock)."""
+    return sorted(Path(folder).glob(".*.tmp"))
+
+
+def remove_leftovers(folder: str | Path) -> None:
+    """Remove ``leftovers(folder)``, files and folders alike."""
+    for stale in leftovers(folder):
+        if stale.is_dir():
+            shutil.rmtree(stale, ignore_errors=True)
+        else:
+            stale.unlink(missing_ok=True)
+
+
 @contextmanager
 def atomic_file(path: str | Path) -> Iterator[Path]:
     """``with atomic_file(p) as tmp:`` write ``tmp``; it becomes ``p`` when the

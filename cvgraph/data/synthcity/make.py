@@ -14,7 +14,6 @@ import fcntl
 import hashlib
 import json
 import logging
-import shutil
 from pathlib import Path
 
 import cv2
@@ -22,7 +21,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ...errors import CvgraphError
-from ...io import atomic_dir, atomic_file, write_json
+from ...io import atomic_dir, atomic_file, remove_leftovers, write_json
 from ..dataset import FORMAT_VERSION
 from ..tables import read_table, write_table
 from .city import build_city
@@ -282,10 +281,9 @@ def ensure_synthcity(
 
 
 def _remove_leftovers(target: Path) -> None:
-    """Temporary folders of a run that was killed (we hold the lock: none is live)."""
-    for pattern in (f"{target.name}.tmp*", f"{target.name}/*/*.tmp*"):
-        for stale in target.parent.glob(pattern):
-            shutil.rmtree(stale, ignore_errors=True)
+    """Temporaries of a run that was killed (we hold the lock: none is live)."""
+    for folder in (target.parent, target, target / "ground", target / "aerial"):
+        remove_leftovers(folder)
 
 
 def _append_aerial_rows(target: Path, name: str, spec: dict) -> None:

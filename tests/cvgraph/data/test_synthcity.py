@@ -11,6 +11,7 @@ from cvgraph.data import load_dataset
 from cvgraph.data.synthcity.city import BUILDING, MARKING, ROAD, build_city
 from cvgraph.data.synthcity.make import ensure_synthcity, plan
 from cvgraph.errors import CvgraphError
+from cvgraph.io import leftovers
 
 
 def _tree_hash(root):
@@ -170,10 +171,14 @@ def test_an_interrupted_generation_leaves_nothing_half_written(tmp_path, monkeyp
     ds = load_dataset(target)
     assert ds.ground_variants == {}
     assert not (target / "ground" / "fov120").exists()
+    assert not leftovers(target / "ground")  # the interrupted writer cleaned up
+    # A writer killed outright (kill -9) leaves its temporary: the next run,
+    # holding the lock, removes it.
+    (target / "ground" / ".fov120.999-1.tmp").mkdir()
     monkeypatch.setattr(make.cv2, "imwrite", real)
     ensure_synthcity(TINY_CITY, [120], [], tmp_path)
     assert "fov120" in load_dataset(target).ground_variants
-    assert not list(target.glob("ground/*.tmp*"))
+    assert not leftovers(target / "ground") and not leftovers(target.parent)
 
 
 def test_the_aerial_ray_marcher_on_a_hand_made_block():

@@ -14,6 +14,7 @@ from cvgraph.errors import CvgraphError
 from cvgraph.harness import compare as compare_mod
 from cvgraph.harness import methods
 from cvgraph.harness.files import read_errors_csv, read_tum
+from cvgraph.io import leftovers
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -177,7 +178,7 @@ def test_an_interrupted_run_leaves_no_folder(city, monkeypatch):
             cfg, str(path), ["dr", "capf"], 2, "known", out, progress=False
         )
     assert not out.exists()
-    assert not list(root.glob(".interrupted.tmp*"))
+    assert not leftovers(root)
 
 
 def test_bad_requests_fail_cleanly(monkeypatch, tmp_path, capsys):
