@@ -80,6 +80,31 @@ def _cmd_dataset_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_dataset_verify(args: argparse.Namespace) -> int:
+    import dataclasses
+    import json
+
+    from .config import load_config
+    from .data.registry import resolve
+    from .data.verify import describe, verify
+
+    cfg = load_config(args.config, args.overrides)
+    resolved = resolve(args.name, cfg)
+    if resolved.source == "kitti_imu":
+        raise CvgraphError("verify: kitti_imu is the file the gtsam wheel ships")
+    report = verify(resolved.load())
+    if args.json:
+        print(json.dumps(dataclasses.asdict(report), indent=2, default=str))
+    if not report.ok:
+        raise CvgraphError(
+            f"verify: {len(report.problems)} problem(s) in {report.root}; the first: "
+            f"{report.problems[0]}"
+        )
+    if not args.json:
+        print(describe(report))
+    return 0
+
+
 def _cmd_dataset_show(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -278,6 +303,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON")
     _add_config_args(p)
     p.set_defaults(func=_cmd_dataset_info)
+    p = dsub.add_parser(
+        "verify", help="every file against its recorded SHA-256, every image decoded"
+    )
+    p.add_argument("name", help="a dataset name or directory")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    _add_config_args(p)
+    p.set_defaults(func=_cmd_dataset_verify)
     p = dsub.add_parser("show", help="write an overview PNG (map, drives, image pairs)")
     p.add_argument("name", help="a dataset name or directory")
     p.add_argument("--out", help="PNG path (default: NAME-overview.png)")

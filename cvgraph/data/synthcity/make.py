@@ -24,6 +24,7 @@ from ...errors import CvgraphError
 from ...io import atomic_dir, atomic_file, remove_leftovers, write_json
 from ..dataset import FORMAT_VERSION
 from ..tables import read_table, write_table
+from ..verify import record_checksums
 from .city import build_city
 from .drive import make_drive
 from .motion import IMU_NOTE, kinematics
@@ -168,6 +169,7 @@ def _write_base(cfg, target: Path) -> None:
             },
         }
         write_json(tmp / "manifest.json", manifest)
+        record_checksums(tmp)
 
 
 def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None:
@@ -211,6 +213,7 @@ def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None
                 save(i, cam.render(city, ground, geotags[i], yaw[i]))
                 bar.update(1)
         bar.close()
+        record_checksums(tmp)
 
 
 def exposed(img: np.ndarray, amount: float, key: list) -> np.ndarray:
@@ -272,6 +275,7 @@ def ensure_synthcity(
             }
             _render_variant(cfg, target, "aerial", name, spec)
             _append_aerial_rows(target, name, spec)
+            record_checksums(target)  # aerial.csv has grown
             manifest["aerial_variants"][name] = spec
             manifest["counts"][f"aerial_{name}"] = (
                 manifest["counts"]["poses"] + manifest["counts"]["extra"]
