@@ -10,7 +10,9 @@ the target is left as it was.
 
 from __future__ import annotations
 
+import fcntl
 import json
+import logging
 import os
 import shutil
 import threading
@@ -22,6 +24,8 @@ from typing import Any
 import yaml
 
 from .errors import CvgraphError
+
+logger = logging.getLogger("cvgraph")
 
 
 def _sibling(path: Path) -> Path:
@@ -74,6 +78,25 @@ def atomic_dir(path: str | Path) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
         raise
+
+
+@contextmanager
+def file_lock(path: str | Path) -> Iterator[None]:
+    """Hold an exclusive lock on the file ``path`` (created if need be) for
+    the block: one process builds a cached artefact while the others wait
+    (saying so), then find it built."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            logger.warning("waiting for another cvgraph process (lock %s)", path)
+            fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def write_text(path: str | Path, text: str) -> Path:

@@ -17,6 +17,7 @@ import numpy as np
 from ..data.dataset import Dataset
 from ..data.registry import Resolved, data_root
 from ..errors import CvgraphError
+from ..io import file_lock
 from .pairs import concat_pairs
 from .store import Descriptors, check_against, load_descriptors, read_external
 
@@ -68,12 +69,21 @@ def ensure_model(
     resolved: Resolved, ds: Dataset, train_cfg, progress: bool = True
 ) -> Path:
     """A trained model for this dataset variant and config (training it if none)."""
-    from .pairs import training_pairs
-    from .train import train
-
     out = model_dir(resolved, train_cfg)
     if (out / "model.json").is_file():
         return out
+    # One process trains; another asking for the same model waits, then finds it.
+    with file_lock(out.with_name(out.name + ".lock")):
+        if (out / "model.json").is_file():
+            return out
+        _train_model(resolved, ds, train_cfg, out, progress)
+    return out
+
+
+def _train_model(resolved: Resolved, ds: Dataset, train_cfg, out: Path, progress):
+    from .pairs import training_pairs
+    from .train import train
+
     logger.warning(
         "no trained model for %s (%s, %s): training one now (%d epochs) into %s",
         ds.name,
@@ -101,7 +111,6 @@ def ensure_model(
         top_down=pitch <= -89.5,
         progress=progress,
     )
-    return out
 
 
 def other_city_pairs(resolved: Resolved, ds: Dataset, train_cfg) -> list:
@@ -153,14 +162,21 @@ def ensure_descriptors(
 ) -> Descriptors:
     """Descriptors of the drive and of every aerial image of the variant, from
     the project's network (cached per model and dataset)."""
-    from .pairs import read_aerial, read_ground
-    from .train import embed, load_model
-
     mdir = ensure_model(resolved, ds, train_cfg, progress)
     mkey = _file_hash(mdir / "model.safetensors")
     cache = data_root() / "descriptors" / dataset_key(resolved) / f"cvmnet-{mkey}.npz"
     if cache.is_file():
         return load_descriptors(cache)
+    with file_lock(cache.with_name(cache.name + ".lock")):
+        if cache.is_file():
+            return load_descriptors(cache)
+        return _embed_all(resolved, ds, mdir, mkey, cache)
+
+
+def _embed_all(resolved, ds, mdir: Path, mkey: str, cache: Path) -> Descriptors:
+    from .pairs import read_aerial, read_ground
+    from .train import embed, load_model
+
     model = load_model(mdir)
     ground = embed(model, read_ground(ds.drive, resolved.ground_variant), "ground")
     aerial = embed(model, read_aerial(ds, resolved.aerial_variant), "aerial")

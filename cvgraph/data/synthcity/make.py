@@ -8,9 +8,7 @@ lock, so a directory is never seen half-written.
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
-import fcntl
 import hashlib
 import json
 import logging
@@ -21,7 +19,7 @@ import numpy as np
 from tqdm import tqdm
 
 from ...errors import CvgraphError
-from ...io import atomic_dir, atomic_file, remove_leftovers, write_json
+from ...io import atomic_dir, atomic_file, file_lock, remove_leftovers, write_json
 from ..dataset import FORMAT_VERSION
 from ..tables import read_table, write_table
 from ..verify import record_checksums
@@ -48,17 +46,6 @@ def aerial_variant(altitude: float, pitch: float) -> str:
 def config_hash(cfg) -> str:
     blob = json.dumps(dataclasses.asdict(cfg), sort_keys=True).encode()
     return hashlib.sha256(blob + GENERATOR.encode()).hexdigest()[:12]
-
-
-@contextlib.contextmanager
-def _locked(path: Path):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def plan(cfg):
@@ -242,7 +229,7 @@ def ensure_synthcity(
                 f"dataset: altitude {alt} m / pitch {pitch}° outside 5–500 m, −90…−30°"
             )
     target = data_root / "synthcity" / config_hash(cfg)
-    with _locked(target.with_name(target.name + ".lock")):
+    with file_lock(target.with_name(target.name + ".lock")):
         _remove_leftovers(target)
         if not (target / "manifest.json").exists():
             logger.warning("synthcity: generating the city in %s (first use)", target)

@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+import pytest
 from testdata import TINY_CITY
 
 from cvgraph.cli import main
@@ -27,9 +28,15 @@ def test_train_embed_recall_end_to_end(tmp_path, monkeypatch, capsys):
     plot = tmp_path / "curve.png"
     assert main(["recall", *common, "--json", "--plot", str(plot)]) == 0
     out = json.loads(capsys.readouterr().out)
-    for key in ("recall_top1pct", "recall_top10pct", "n_queries", "n_aerial", "curve"):
-        assert key in out
-    assert out["split"] == "test" and out["n_queries"] == 60
+    # The test drive against its own 60 aerial images (the paper's protocol),
+    # and the curve agrees with the two figures read off it.
+    assert out["split"] == "test" and out["n_queries"] == 60 and out["n_aerial"] == 60
+    assert out["database"] == "split"
+    curve = dict(zip(out["curve"]["percent"], out["curve"]["recall"], strict=True))
+    assert curve[1.0] == pytest.approx(out["recall_top1pct"], abs=1e-4)
+    assert curve[10.0] == pytest.approx(out["recall_top10pct"], abs=1e-4)
+    assert np.all(np.diff(out["curve"]["recall"]) >= 0) and curve[100.0] == 1.0
+    assert out["splits"]["complete"]["n_aerial"] == 200
     assert set(out["splits"]) == {"complete", "test"}
     assert 0.0 <= out["recall_top1pct"] <= out["recall_top10pct"] <= 1.0
     assert plot.read_bytes()[:4] == b"\x89PNG"
