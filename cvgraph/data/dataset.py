@@ -62,7 +62,7 @@ class Imu:
 
 
 @dataclass(frozen=True, eq=False)
-class Sequence:
+class Drive:
     """Ground poses of one drive or split, in time order.
 
     ``xy`` is ground truth in the local metric frame, ``aerial_id`` the id of
@@ -86,11 +86,11 @@ class Sequence:
     def __len__(self) -> int:
         return len(self.t)
 
-    def subset(self, mask: np.ndarray, name: str) -> Sequence:
+    def subset(self, mask: np.ndarray, name: str) -> Drive:
         """The poses where ``mask`` holds (the IMU stays whole)."""
         take = np.asarray(mask)
         vel = None if self.velocity is None else self.velocity[take]
-        return Sequence(
+        return Drive(
             name,
             self.root,
             self.ids[take],
@@ -156,8 +156,8 @@ class Dataset:
 
     root: Path
     manifest: dict
-    drive: Sequence
-    extra: Sequence | None
+    drive: Drive
+    extra: Drive | None
     aerial_table: dict[str, np.ndarray]
     origin: dict | None
 
@@ -173,7 +173,7 @@ class Dataset:
     def aerial_variants(self) -> dict:
         return self.manifest.get("aerial_variants", {})
 
-    def split(self, name: str) -> Sequence:
+    def split(self, name: str) -> Drive:
         """``complete`` (the whole drive), ``train``, ``test`` or ``extra``."""
         if name == "complete":
             return self.drive
@@ -262,9 +262,7 @@ def _check_unique(path: Path, values: np.ndarray, what: str) -> None:
         raise CvgraphError(f"{path}: {what} {uniq[counts > 1][0]} appears twice")
 
 
-def _read_poses(
-    root: Path, name: str, origin, manifest
-) -> tuple[Sequence, dict | None]:
+def _read_poses(root: Path, name: str, origin, manifest) -> tuple[Drive, dict | None]:
     path = root / name
     table = read_table(path, POSE_COLUMNS, POSITION)
     xy, origin = _positions(path, table, origin)
@@ -278,7 +276,7 @@ def _read_poses(
             f"{path} line {i + 2}, column 'split': '{table['split'][i]}' is not "
             f"{' or '.join(allowed)}"
         )
-    seq = Sequence(
+    seq = Drive(
         name.removesuffix(".csv"),
         root,
         table["id"],

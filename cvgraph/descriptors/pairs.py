@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..data.dataset import Dataset, Sequence, read_image
+from ..data.dataset import Dataset, Drive, read_image
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,7 +28,7 @@ class Pairs:
         )
 
 
-def read_ground(seq: Sequence, variant: str) -> np.ndarray:
+def read_ground(seq: Drive, variant: str) -> np.ndarray:
     return np.stack([read_image(seq.image_path(variant, i)) for i in range(len(seq))])
 
 
@@ -40,7 +40,7 @@ def read_aerial(
     return np.stack([read_image(aerial.image_path(i)) for i in rows])
 
 
-def load_pairs(ds: Dataset, seq: Sequence, ground: str, aerial: str) -> Pairs:
+def load_pairs(ds: Dataset, seq: Drive, ground: str, aerial: str) -> Pairs:
     """Every pose of ``seq`` with its paired aerial image."""
     amap = ds.aerial(aerial)
     rows = amap.positions(seq.aerial_id)
