@@ -20,6 +20,19 @@ TINY_CITY = SynthCityConfig(
 )
 
 
+# Command-line settings for a tiny network that trains in seconds.
+TINY_TRAIN = [
+    "--set",
+    "train.preset=tiny",
+    "--set",
+    "train.epochs=2",
+    "--set",
+    "train.kmeans_init=false",
+    "--set",
+    "train.val_poses=20",
+]
+
+
 def write_tiny(root):
     """A hand-made three-pose dataset, valid in every respect."""
     root.mkdir(parents=True, exist_ok=True)

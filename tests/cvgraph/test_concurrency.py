@@ -6,20 +6,9 @@ import subprocess
 import sys
 
 import numpy as np
-from testdata import TINY_CITY
+from testdata import TINY_CITY, TINY_TRAIN
 
 from cvgraph.data.synthcity.make import ensure_synthcity
-
-SETS = [
-    "--set",
-    "train.preset=tiny",
-    "--set",
-    "train.epochs=2",
-    "--set",
-    "train.kmeans_init=false",
-    "--set",
-    "train.val_poses=20",
-]
 
 
 def test_two_commands_at_once_build_one_network(tmp_path):
@@ -28,7 +17,7 @@ def test_two_commands_at_once_build_one_network(tmp_path):
     cmd = [sys.executable, "-m", "cvgraph", "embed", "--dataset", str(city), "-q"]
     procs = [
         subprocess.Popen(
-            [*cmd, *SETS], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+            [*cmd, *TINY_TRAIN], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
         )
         for _ in range(2)
     ]

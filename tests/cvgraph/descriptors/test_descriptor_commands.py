@@ -2,21 +2,10 @@ import json
 
 import numpy as np
 import pytest
-from testdata import TINY_CITY
+from testdata import TINY_CITY, TINY_TRAIN
 
 from cvgraph.cli import main
 from cvgraph.data.synthcity.make import ensure_synthcity
-
-TINY_TRAIN = [
-    "--set",
-    "train.preset=tiny",
-    "--set",
-    "train.epochs=2",
-    "--set",
-    "train.kmeans_init=false",
-    "--set",
-    "train.val_poses=20",
-]
 
 
 def test_train_embed_recall_end_to_end(tmp_path, monkeypatch, capsys):
