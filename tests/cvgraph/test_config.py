@@ -72,3 +72,14 @@ def test_bad_files_are_named(tmp_path):
     typo.write_text("ppf:\n  kk: 3\n")
     with pytest.raises(CvgraphError, match=r"typo.yaml: unknown key 'ppf.kk'"):
         load_config(typo)
+
+
+def test_the_hard_preset_is_the_grid_city_with_the_first_training_coverage():
+    cfg = load_config(PAPER.with_name("hard.yaml"))
+    assert cfg.synthcity.style == "grid" and cfg.synthcity.extra_poses == 3000
+    default = load_config()
+    assert (cfg.ppf, cfg.filter, cfg.train) == (
+        default.ppf,
+        default.filter,
+        default.train,
+    )
