@@ -19,7 +19,7 @@ import yaml
 import cvgraph_pf as pf
 
 from .errors import CvgraphError
-from .io import read_yaml
+from .io import one_line, read_yaml
 
 
 @dataclass
@@ -278,10 +278,14 @@ def parse_override(text: str) -> dict[str, Any]:
     key, raw = text.split("=", 1)
     if not key or any(not part for part in key.split(".")):
         raise CvgraphError(f"--set {text!r}: empty key")
+    if not all(part.isidentifier() for part in key.split(".")):
+        raise CvgraphError(f"--set {text!r}: a key is dotted names, e.g. ppf.k")
     try:
         value = yaml.safe_load(raw) if raw.strip() else None
     except yaml.YAMLError as exc:
-        raise CvgraphError(f"--set {text!r}: cannot parse value ({exc})") from None
+        raise CvgraphError(
+            f"--set {text!r}: cannot parse value ({one_line(exc)})"
+        ) from None
     for part in reversed(key.split(".")):
         value = {part: value}
     return value
@@ -295,5 +299,6 @@ def load_config(path: str | Path | None = None, overrides: list[str] = ()) -> Co
         data = read_yaml(p, "config")
         _merge(cfg, data or {}, "", f"config {p}")
     for text in overrides:
-        _merge(cfg, parse_override(text), "", f"--set {text}")
+        shown = text if text.isprintable() else repr(text)
+        _merge(cfg, parse_override(text), "", f"--set {shown}")
     return cfg

@@ -125,4 +125,9 @@ def read_yaml(path: str | Path, what: str = "") -> Any:
     except UnicodeDecodeError:
         raise CvgraphError(f"{name}: not a text file") from None
     except yaml.YAMLError as exc:
-        raise CvgraphError(f"{name}: not valid YAML ({exc})") from None
+        raise CvgraphError(f"{name}: not valid YAML ({one_line(exc)})") from None
+
+
+def one_line(exc: BaseException) -> str:
+    """An exception's message on one line (YAML's span several)."""
+    return " ".join(str(exc).split())

@@ -225,8 +225,29 @@ def _read_manifest(root: Path) -> dict:
             f"({FORMAT_VERSION}); upgrade cvgraph"
         )
     for key in ("ground_variants", "aerial_variants"):
-        if not isinstance(manifest.get(key, {}), dict):
+        variants = manifest.get(key, {})
+        if not isinstance(variants, dict):
             raise CvgraphError(f"{path}: '{key}' must be an object")
+        for name, spec in variants.items():
+            if not isinstance(spec, dict):
+                raise CvgraphError(f"{path}: '{key}.{name}' must be an object")
+            for dim in ("width", "height"):
+                v = spec.get(dim)
+                if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                    raise CvgraphError(
+                        f"{path}: '{key}.{name}.{dim}' must be a positive integer"
+                    )
+    frame = manifest.get("frame", {})
+    if not isinstance(frame, dict):
+        raise CvgraphError(f"{path}: 'frame' must be an object")
+    origin = frame.get("origin")
+    if origin is not None and not (
+        isinstance(origin, dict)
+        and all(isinstance(origin.get(k), (int, float)) for k in ("lat", "lon"))
+    ):
+        raise CvgraphError(f"{path}: 'frame.origin' must be null or {{lat, lon}}")
+    if not isinstance(manifest.get("name", ""), str):
+        raise CvgraphError(f"{path}: 'name' must be a string")
     return manifest
 
 

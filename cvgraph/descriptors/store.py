@@ -133,9 +133,9 @@ def check_against(
     """Counts, dimension and finiteness against the dataset; float32 out. A
     ground set with the extra poses too is cut to the drive."""
     for name, arr in (("ground", ground), ("aerial", aerial)):
-        if arr.ndim != 2:
+        if arr.ndim != 2 or arr.shape[1] == 0:
             raise CvgraphError(
-                f"{path}: {name} descriptors must be 2-D, got {arr.shape}"
+                f"{path}: {name} descriptors must be 2-D (N, D ≥ 1), got {arr.shape}"
             )
         if not np.issubdtype(arr.dtype, np.floating):
             raise CvgraphError(
