@@ -20,7 +20,7 @@ from ..data.registry import resolve
 from ..errors import CvgraphError
 from ..io import atomic_dir, write_json
 from .files import write_errors_csv, write_metrics_csv, write_tum
-from .metrics import METRIC_KEYS, step_errors, track_metrics
+from .metrics import TrackMetrics, step_errors, track_metrics
 from .scenario import evaluate, realisations, step_interval
 
 logger = logging.getLogger("cvgraph")
@@ -61,16 +61,6 @@ def _descriptors(resolved, ds, cfg, descriptors: Path | None, progress: bool):
     if descriptors is not None:
         return descriptors_from_file(resolved, ds, Path(descriptors))
     return ensure_descriptors(resolved, ds, cfg.train, progress=progress)
-
-
-def _summarise(per_run: list[dict]) -> dict:
-    out = {"runs": len(per_run)}
-    for key in METRIC_KEYS:
-        vals = [r[key] for r in per_run if key in r]
-        if vals:
-            out[key] = float(np.mean(vals)) if key != "n_steps" else int(vals[0])
-    out["nees_bounds"] = per_run[0]["nees_bounds"]
-    return out
 
 
 def run_comparison(
@@ -149,7 +139,9 @@ def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> di
             per_run = []
             for run in runs_:
                 track = evaluate(method, cfg, amap, evidence, run, step_s)
-                m = track_metrics(truth, track.mean, track.cov, yaw, track.step_s)
+                m = track_metrics(
+                    truth, track.mean, track.cov, yaw, track.step_s
+                ).as_dict()
                 per_run.append(m)
                 per_run_all.append(
                     {"split": split, "method": method, "run": run.index, **m}
@@ -176,7 +168,9 @@ def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> di
                     }
                 )
                 bar.update(1)
-            records.append({"method": method, "split": split, **_summarise(per_run)})
+            records.append(
+                {"method": method, "split": split, **TrackMetrics.summarise(per_run)}
+            )
     bar.close()
     write_metrics_csv(tmp / "metrics.csv", records)
     write_errors_csv(tmp / "errors.csv", blocks)

@@ -10,7 +10,7 @@ import numpy as np
 
 from .metrics import METRIC_KEYS
 
-METRIC_COLUMNS = ["method", "split", "runs", *METRIC_KEYS, "nees_low", "nees_high"]
+METRIC_COLUMNS = ["method", "split", "runs", *METRIC_KEYS]
 ERROR_COLUMNS = [
     "split",
     "method",
@@ -45,10 +45,8 @@ def write_metrics_csv(path: Path, records: list[dict]) -> None:
         w = csv.DictWriter(fh, METRIC_COLUMNS, extrasaction="ignore")
         w.writeheader()
         for r in records:
-            row = dict(r)
-            row["nees_low"], row["nees_high"] = r["nees_bounds"]
             w.writerow(
-                {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in row.items()}
+                {k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()}
             )
 
 

@@ -2,29 +2,67 @@
 
 from __future__ import annotations
 
+import re
+from dataclasses import asdict, dataclass, field, fields
+
 import numpy as np
 from scipy.stats import chi2
 
-RECALL_RADII = (5.0, 10.0, 25.0)
-# The scalar metrics of a track, in the order tables show them.
-METRIC_KEYS = (
-    "n_steps",
-    "mean_error",
-    "std_error",
-    "rmse",
-    "median_error",
-    "max_error",
-    "mean_abs_x",
-    "mean_abs_y",
-    "mean_abs_lateral",
-    "mean_abs_longitudinal",
-    "within_3sigma_x",
-    "within_3sigma_y",
-    "nees",
-    "within_5m",
-    "within_10m",
-    "within_25m",
-    "step_ms",
+# A field that is the same for every run of a method on a drive (it depends on
+# the drive alone) is carried over, not averaged, when runs are summarised.
+_PER_DRIVE = {"per_drive": True}
+
+
+@dataclass(frozen=True)
+class TrackMetrics:
+    """A track scored against the ground truth; the field names are the
+    metric names of every table, CSV and JSON. Optional fields are None when
+    the input lacks what they need (a heading, step times)."""
+
+    n_steps: int = field(metadata=_PER_DRIVE)
+    mean_error: float
+    std_error: float
+    rmse: float
+    median_error: float
+    max_error: float
+    mean_abs_x: float
+    mean_abs_y: float
+    mean_abs_lateral: float | None
+    mean_abs_longitudinal: float | None
+    within_3sigma_x: float
+    within_3sigma_y: float
+    nees: float
+    # Two-sided 95 % χ² bounds of the mean NEES over n_steps independent steps.
+    nees_low: float = field(metadata=_PER_DRIVE)
+    nees_high: float = field(metadata=_PER_DRIVE)
+    within_5m: float
+    within_10m: float
+    within_25m: float
+    step_ms: float | None
+
+    def as_dict(self) -> dict:
+        """The metrics that are set, by name."""
+        return {k: v for k, v in asdict(self).items() if v is not None}
+
+    @staticmethod
+    def summarise(per_run: list[dict]) -> dict:
+        """Runs of one method on one drive: each metric averaged over the runs
+        that have it (those of the drive alone carried over), and ``runs``."""
+        out: dict = {"runs": len(per_run)}
+        for f in fields(TrackMetrics):
+            vals = [r[f.name] for r in per_run if f.name in r]
+            if vals:
+                out[f.name] = (
+                    vals[0] if f.metadata.get("per_drive") else float(np.mean(vals))
+                )
+        return out
+
+
+METRIC_KEYS = tuple(f.name for f in fields(TrackMetrics))
+RECALL_RADII = tuple(
+    float(k[len("within_") : -1])
+    for k in METRIC_KEYS
+    if re.fullmatch(r"within_\d+m", k)
 )
 
 
@@ -56,38 +94,35 @@ def track_metrics(
     cov: np.ndarray,
     yaw: np.ndarray | None = None,
     step_s: np.ndarray | None = None,
-) -> dict:
+) -> TrackMetrics:
     """L2 error statistics, X/Y and lateral/longitudinal errors, the share of
     steps inside ±3σ per axis, the average NEES with its two-sided 95 % χ²
-    bounds, recall within 5/10/25 m, and the median time per step."""
+    bounds, the share within each of RECALL_RADII, the median time per step."""
     e = step_errors(truth, mean, yaw)
     dist = e["error"]
     sigma = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
     inside = np.abs(mean - truth) <= 3.0 * sigma
     nees = nees_values(mean - truth, cov)
     n = len(truth)
-    out = {
-        "n_steps": int(n),
-        "mean_error": float(dist.mean()),
-        "std_error": float(dist.std()),
-        "rmse": float(np.sqrt((dist**2).mean())),
-        "median_error": float(np.median(dist)),
-        "max_error": float(dist.max()),
-        "mean_abs_x": float(np.abs(e["ex"]).mean()),
-        "mean_abs_y": float(np.abs(e["ey"]).mean()),
-        "within_3sigma_x": float(inside[:, 0].mean()),
-        "within_3sigma_y": float(inside[:, 1].mean()),
-        "nees": float(nees.mean()),
-        "nees_bounds": [
-            float(chi2.ppf(0.025, 2 * n) / n),
-            float(chi2.ppf(0.975, 2 * n) / n),
-        ],
-    }
-    if yaw is not None:
-        out["mean_abs_lateral"] = float(np.abs(e["lateral"]).mean())
-        out["mean_abs_longitudinal"] = float(np.abs(e["longitudinal"]).mean())
-    for r in RECALL_RADII:
-        out[f"within_{int(r)}m"] = float((dist <= r).mean())
-    if step_s is not None:
-        out["step_ms"] = float(np.median(step_s) * 1e3)
-    return out
+    within = {f"within_{int(r)}m": float((dist <= r).mean()) for r in RECALL_RADII}
+    return TrackMetrics(
+        n_steps=int(n),
+        mean_error=float(dist.mean()),
+        std_error=float(dist.std()),
+        rmse=float(np.sqrt((dist**2).mean())),
+        median_error=float(np.median(dist)),
+        max_error=float(dist.max()),
+        mean_abs_x=float(np.abs(e["ex"]).mean()),
+        mean_abs_y=float(np.abs(e["ey"]).mean()),
+        mean_abs_lateral=None if yaw is None else float(np.abs(e["lateral"]).mean()),
+        mean_abs_longitudinal=(
+            None if yaw is None else float(np.abs(e["longitudinal"]).mean())
+        ),
+        within_3sigma_x=float(inside[:, 0].mean()),
+        within_3sigma_y=float(inside[:, 1].mean()),
+        nees=float(nees.mean()),
+        nees_low=float(chi2.ppf(0.025, 2 * n) / n),
+        nees_high=float(chi2.ppf(0.975, 2 * n) / n),
+        step_ms=None if step_s is None else float(np.median(step_s) * 1e3),
+        **within,
+    )

@@ -7,7 +7,7 @@ from .metrics import METRIC_KEYS
 
 def compare_json(result: dict, wall: float, start: str) -> dict:
     """The ``--json`` summary of a comparison."""
-    keep = ("method", "split", "runs", *METRIC_KEYS, "nees_bounds")
+    keep = ("method", "split", "runs", *METRIC_KEYS)
     return {
         "metrics": [{k: r[k] for k in keep if k in r} for r in result["metrics"]],
         "out": result["out"],
@@ -63,7 +63,7 @@ def compare_tables(result: dict, wall: float) -> str:
     for m in result["methods"]:
         for s in splits:
             r = by[(m, s)]
-            lo, hi = r["nees_bounds"]
+            lo, hi = r["nees_low"], r["nees_high"]
             band = f"{r['within_3sigma_x']:.3f} / {r['within_3sigma_y']:.3f}"
             near = (
                 f"{r['within_5m']:.2f} / {r['within_10m']:.2f} / {r['within_25m']:.2f}"

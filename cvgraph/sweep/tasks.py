@@ -20,7 +20,7 @@ from ..io import write_json
 DESCRIPTOR_PREFIXES = ("dataset.", "synthcity.", "train.")
 # Bumped when a result's meaning changes for the same settings and weights
 # (2: the test drive against the test split's aerial images, fix accuracy).
-RESULT_FORMAT = 2
+RESULT_FORMAT = 3  # 3: the typed metrics (nees_low, nees_high)
 
 
 def descriptor_sets(sets: list[str]) -> list[str]:
@@ -124,15 +124,12 @@ def run_cell(
         )[0]
         track = evaluate(method, cfg, amap, evidence, realisation, step_interval(seq))
         m = track_metrics(seq.xy, track.mean, track.cov, seq.yaw, track.step_s)
-        lo, hi = m.pop("nees_bounds")
         rows.append(
             {
                 **label,
                 "run": run,
                 "split": split,
-                **m,
-                "nees_low": lo,
-                "nees_high": hi,
+                **m.as_dict(),
                 "model": prep["weights"],
                 # The row's split against the cell's database (recall, fixes).
                 **quality,

@@ -11,20 +11,20 @@ def test_metrics_on_a_hand_made_track():
     mean = np.array([[1.0, 0.0], [0.0, 2.0], [3.0, 4.0], [0.0, 0.0]])
     cov = np.array([np.eye(2), np.eye(2) * 4, np.eye(2), np.eye(2)])
     m = track_metrics(truth, mean, cov)
-    assert m["n_steps"] == 4
-    assert m["mean_error"] == pytest.approx((1 + 2 + 5 + 0) / 4)
-    assert m["rmse"] == pytest.approx(np.sqrt((1 + 4 + 25) / 4))
-    assert m["max_error"] == 5.0
+    assert m.n_steps == 4
+    assert m.mean_error == pytest.approx((1 + 2 + 5 + 0) / 4)
+    assert m.rmse == pytest.approx(np.sqrt((1 + 4 + 25) / 4))
+    assert m.max_error == 5.0
     # |ex| ≤ 3σx at every step but the third (3 ≤ 3 holds: inside); y fails there.
-    assert m["within_3sigma_x"] == 1.0 and m["within_3sigma_y"] == 0.75
-    assert m["nees"] == pytest.approx((1 + 1 + 25 + 0) / 4, rel=1e-4)
-    lo, hi = m["nees_bounds"]
+    assert m.within_3sigma_x == 1.0 and m.within_3sigma_y == 0.75
+    assert m.nees == pytest.approx((1 + 1 + 25 + 0) / 4, rel=1e-4)
+    lo, hi = m.nees_low, m.nees_high
     assert lo < 2 < hi
 
 
 def test_a_collapsed_wrong_estimate_has_a_huge_nees_not_nan():
     m = track_metrics(np.zeros((2, 2)), np.ones((2, 2)), np.zeros((2, 2, 2)))
-    assert np.isfinite(m["nees"]) and m["nees"] > 1e5
+    assert np.isfinite(m.nees) and m.nees > 1e5
 
 
 def test_runs_share_noise_per_run_and_differ_between_runs():
