@@ -20,7 +20,7 @@ from ..io import write_json
 DESCRIPTOR_PREFIXES = ("dataset.", "synthcity.", "train.")
 # Bumped when a result's meaning changes for the same settings and weights
 # (2: the test drive against the test split's aerial images, fix accuracy).
-RESULT_FORMAT = 3  # 3: the typed metrics (nees_low, nees_high)
+RESULT_FORMAT = 2
 
 
 def descriptor_sets(sets: list[str]) -> list[str]:
