@@ -50,8 +50,9 @@ class Sweep:
     source: Path
 
     def config(self, cell: Cell):
-        """The resolved config of ``cell`` (strict: a mistyped key fails)."""
-        return load_config(None, cell.as_sets())
+        """The resolved config of ``cell`` as its tasks run it (strict: a
+        mistyped key fails), the sweep's training threads included."""
+        return load_config(None, [*cell.as_sets(), f"train.threads={self.threads}"])
 
 
 def _check_overrides(path: Path, items: dict) -> None:

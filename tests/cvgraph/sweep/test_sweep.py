@@ -10,6 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from cvgraph.errors import CvgraphError
+from cvgraph.harness.compare import run_comparison
 from cvgraph.sweep.run import run_sweep
 from cvgraph.sweep.spec import load_sweep
 
@@ -28,26 +29,43 @@ def test_the_smoke_grid():
     assert sweep.config(sweep.cells[0]).train.preset == "tiny"
 
 
-def test_a_serial_sweep_writes_a_tidy_table(tmp_path):
+def test_a_serial_sweep_writes_a_tidy_table(tmp_path, monkeypatch):
     sweep = load_sweep(SMOKE)
     out = run_sweep(sweep, tmp_path, scheduler="serial", progress=False)
     rows = _rows(Path(out["table"]))
     assert len(rows) == 4 * 2 * 2  # cells × runs × splits
     assert {r["method"] for r in rows} == {"capf", "fg-isam2"}
-    for key in (
-        "dataset.altitude",
-        "run",
-        "split",
-        "mean_error",
-        "within_3sigma_x",
-        "nees",
-        "step_ms",
-        "recall_top1pct",
-        "recall_top10pct",
-        "model",
-    ):
-        assert key in rows[0]
     assert len({r["model"] for r in rows}) == 2  # one network per altitude
+    # A cell's rows are what `cvgraph compare` gives for the same settings:
+    # same network, same runs, same numbers, same evidence.
+    cell = next(
+        c
+        for c in sweep.cells
+        if c.method == "capf" and dict(c.overrides)["dataset.altitude"] == 50
+    )
+    monkeypatch.setenv("CVGRAPH_DATA", str(tmp_path / "data"))
+    result = run_comparison(
+        sweep.config(cell),
+        "synthcity",
+        ["capf"],
+        2,
+        "known",
+        tmp_path / "cmp",
+        progress=False,
+    )
+    mine = [r for r in rows if r["method"] == "capf" and r["dataset.altitude"] == "50"]
+    assert len(mine) == 4
+    for r in mine:
+        want = next(
+            p
+            for p in result["per_run"]
+            if p["split"] == r["split"] and p["run"] == int(r["run"])
+        )
+        for key in ("mean_error", "within_3sigma_x", "nees", "nees_low", "within_25m"):
+            assert float(r[key]) == pytest.approx(want[key], rel=1e-12), key
+        ev = result["evidence"][r["split"]]
+        assert float(r["recall_top1pct"]) == pytest.approx(ev["recall_top1pct"])
+        assert float(r["fix_within_25m"]) == pytest.approx(ev["fix_within_25m"])
     table = pq.read_table(tmp_path / "smoke" / "results.parquet")
     assert table.num_rows == 16
 
