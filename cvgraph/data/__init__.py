@@ -1,7 +1,6 @@
 """Datasets: the on-disk format, its loader, the registry of names, synthcity."""
 
 from .dataset import (
-    FORMAT_VERSION,
     AerialImages,
     Dataset,
     Drive,
@@ -9,6 +8,7 @@ from .dataset import (
     load_dataset,
     read_image,
 )
+from .manifest import FORMAT_VERSION
 from .registry import data_root, parse_name, resolve
 
 __all__ = [

@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from ...errors import CvgraphError
 from ...io import atomic_dir, atomic_file, file_lock, remove_leftovers, write_json
-from ..dataset import FORMAT_VERSION
+from ..manifest import FORMAT_VERSION
 from ..tables import read_table, write_table
 from ..verify import record_checksums
 from .city import build_city
