@@ -24,46 +24,11 @@ from cvgraph_pf.evidence import Evidence
 from cvgraph_pf.fixes import Fix
 
 from ..errors import CvgraphError
+from .nodes import node_type
 from .noise import gaussian, robust
 
 logger = logging.getLogger("cvgraph")
 MODES = ("isam2", "fixed_lag", "smoother")
-
-
-@dataclass(frozen=True, eq=False)
-class PoseMotion(Motion):
-    """An odometry increment with the heading known at both ends (rad): what
-    the ``pose2`` odometry mode needs for its ``BetweenFactorPose2``."""
-
-    yaw_from: float = 0.0
-    yaw_to: float = 0.0
-    yaw_sigma: float = 0.02
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if not np.isfinite([self.yaw_from, self.yaw_to, self.yaw_sigma]).all():
-            raise CvgraphError("PoseMotion: non-finite heading")
-        if self.yaw_sigma <= 0:
-            raise CvgraphError("PoseMotion: yaw_sigma must be > 0")
-
-    def relative(self) -> tuple[gtsam.Pose2, np.ndarray]:
-        """The increment in the body frame at ``yaw_from`` and its 3×3 covariance."""
-        c, s = np.cos(self.yaw_from), np.sin(self.yaw_from)
-        rot = np.array([[c, s], [-s, c]])  # world → body
-        d = rot @ self.delta
-        dyaw = (self.yaw_to - self.yaw_from + np.pi) % (2 * np.pi) - np.pi
-        cov = np.zeros((3, 3))
-        cov[:2, :2] = rot @ self.cov @ rot.T
-        cov[2, 2] = 2 * self.yaw_sigma**2
-        return gtsam.Pose2(d[0], d[1], dyaw), cov
-
-
-def world_covariance(theta: float, marginal: np.ndarray) -> np.ndarray:
-    """The x-y covariance of a Pose2 marginal in the world frame: GTSAM gives
-    it in the body frame of the pose, so rotate by the heading ``theta``."""
-    c, s = np.cos(theta), np.sin(theta)
-    rot = np.array([[c, -s], [s, c]])
-    return rot @ np.asarray(marginal)[:2, :2] @ rot.T
 
 
 @dataclass
@@ -131,9 +96,8 @@ class FactorGraphLocalizer:
         gnc: bool = False,
         odometry: str = "point2",
     ) -> None:
-        if odometry not in ("point2", "pose2"):
-            raise CvgraphError(f"graph.odometry: '{odometry}' is not point2 or pose2")
         self.odometry = odometry
+        self._nodes = node_type(odometry)
         if mode not in MODES:
             raise CvgraphError(f"graph.mode: '{mode}' is not one of {', '.join(MODES)}")
         self.mode, self.fixes = mode, fixes or FixModel()
@@ -176,15 +140,9 @@ class FactorGraphLocalizer:
         self._stamps = gtsam.FixedLagSmootherKeyTimestampMap()
         self._yaw = [0.0]
         self._belief_mean = np.array(prior.mean)  # the latest solved position
-        if self.odometry == "pose2":  # heading unknown until the first PoseMotion
-            cov3 = np.zeros((3, 3))
-            cov3[:2, :2], cov3[2, 2] = prior.cov, np.pi**2
-            pose = gtsam.Pose2(prior.mean[0], prior.mean[1], 0.0)
-            self._add(gtsam.PriorFactorPose2(X(0), pose, gaussian(cov3)))
-            self._new_values.insert(X(0), pose)
-        else:
-            self._add(gtsam.PriorFactorPoint2(X(0), prior.mean, gaussian(prior.cov)))
-            self._new_values.insert(X(0), prior.mean)
+        factor, value = self._nodes.start(X(0), prior.mean, prior.cov)
+        self._add(factor)
+        self._new_values.insert(X(0), value)
         self._stamps.insert((X(0), 0.0))
         self.n_fixes = 0
         self.n_outliers = 0  # fixes the GNC smoother rejected
@@ -209,29 +167,13 @@ class FactorGraphLocalizer:
             self.t += 1
             key, prev = X(self.t), X(self.t - 1)
             guess = self._belief_mean + motion.delta
-            if self.odometry == "pose2":
-                if not isinstance(motion, PoseMotion):
-                    raise CvgraphError("step: the pose2 odometry needs a PoseMotion")
-                rel, cov3 = motion.relative()
-                self._add(gtsam.BetweenFactorPose2(prev, key, rel, gaussian(cov3)))
-                if self.t == 1:  # the heading at the start becomes known
-                    sig = np.array([1e3, 1e3, motion.yaw_sigma])
-                    start_pose = gtsam.Pose2(*self._guess[0], motion.yaw_from)
-                    self._add(
-                        gtsam.PriorFactorPose2(
-                            prev, start_pose, gtsam.noiseModel.Diagonal.Sigmas(sig)
-                        )
-                    )
-                self._yaw.append(motion.yaw_to)
-                self._new_values.insert(key, gtsam.Pose2(*guess, motion.yaw_to))
-            else:
-                self._add(
-                    gtsam.BetweenFactorPoint2(
-                        prev, key, motion.delta, gaussian(motion.cov)
-                    )
-                )
-                self._yaw.append(0.0)
-                self._new_values.insert(key, guess)
+            factors, value, yaw = self._nodes.odometry(
+                prev, key, motion, guess, self.t, self._guess[0]
+            )
+            for factor in factors:
+                self._add(factor)
+            self._yaw.append(yaw)
+            self._new_values.insert(key, value)
             self._guess.append(guess)
             self._pred_cov.append(self._pred_cov[-1] + motion.cov)
             self._stamps.insert((key, self.t * self.dt))
@@ -259,23 +201,11 @@ class FactorGraphLocalizer:
             cov = fm.covariance(fix)
             self._fix_list.append((self.t, fix.mean, cov))
             noise = robust(gaussian(cov), self.kernel, self.kernel_width)
-            self._add(self._position_prior(X(self.t), fix.mean, noise), keep=False)
+            self._add(
+                self._nodes.position_prior(X(self.t), fix.mean, noise), keep=False
+            )
         self.n_fixes += len(found)
         return found[0] if found else None
-
-    def _position_prior(self, key: int, xy: np.ndarray, noise):
-        if self.odometry == "pose2":
-            return gtsam.PoseTranslationPrior2D(key, xy, noise)
-        return gtsam.PriorFactorPoint2(key, xy, noise)
-
-    def _mean_cov(self, read, marginal) -> tuple[np.ndarray, np.ndarray]:
-        """Mean and world-frame covariance of a node, Point2 or Pose2."""
-        if self.odometry == "pose2":
-            pose = read()
-            return np.array([pose.x(), pose.y()]), world_covariance(
-                pose.theta(), marginal
-            )
-        return np.asarray(read()), np.asarray(marginal)
 
     def _solve(self, fix: Fix | None) -> Belief:
         key = X(self.t)
@@ -285,13 +215,9 @@ class FactorGraphLocalizer:
                     self._solver.update(self._new, self._new_values)
                 else:
                     self._solver.update(self._new, self._new_values, self._stamps)
-                get = (
-                    self._solver.calculateEstimatePose2
-                    if self.odometry == "pose2"
-                    else self._solver.calculateEstimatePoint2
-                )
-                mean, cov = self._mean_cov(
-                    lambda: get(key), self._solver.marginalCovariance(key)
+                read = self._nodes.reader(self._solver)
+                mean, cov = self._nodes.mean_cov(
+                    read(key), self._solver.marginalCovariance(key)
                 )
             else:  # the batch smoother solves at the end; meanwhile, dead reckoning
                 mean, cov = self._guess[-1], self._pred_cov[-1]
@@ -312,10 +238,7 @@ class FactorGraphLocalizer:
             raise CvgraphError("FactorGraphLocalizer: call start() first")
         initial = gtsam.Values()
         for t, g in enumerate(self._guess):
-            if self.odometry == "pose2":
-                initial.insert(X(t), gtsam.Pose2(g[0], g[1], self._yaw[t]))
-            else:
-                initial.insert(X(t), g)
+            initial.insert(X(t), self._nodes.value(g, self._yaw[t]))
         graph = gtsam.NonlinearFactorGraph(self._graph)
         n_known = graph.size()
         for t, mean, cov in self._fix_list:
@@ -324,18 +247,18 @@ class FactorGraphLocalizer:
                 if self.gnc
                 else robust(gaussian(cov), self.kernel, self.kernel_width)
             )
-            graph.add(self._position_prior(X(t), mean, noise))
+            graph.add(self._nodes.position_prior(X(t), mean, noise))
         if self.mode == "isam2":
             values = self._solver.calculateEstimate()
         else:
             values, graph = self._optimise(graph, initial, n_known)
         try:
             marginals = gtsam.Marginals(graph, values)
-            get = values.atPose2 if self.odometry == "pose2" else values.atPoint2
+            read = self._nodes.reader(values)
             return [
                 Belief(
-                    *self._mean_cov(
-                        lambda t=t: get(X(t)), marginals.marginalCovariance(X(t))
+                    *self._nodes.mean_cov(
+                        read(X(t)), marginals.marginalCovariance(X(t))
                     )
                 )
                 for t in range(len(self._guess))
