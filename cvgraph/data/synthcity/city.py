@@ -12,6 +12,17 @@ from .streets import Layout, StreetGraph
 
 # Surface kinds.
 ROAD, SIDEWALK, BUILDING, TREE, GRASS, PARKING, MARKING, WATER, PLAZA = range(9)
+# The base colour (RGB) of every kind of ground both city styles paint.
+GROUND_COLOURS = {
+    ROAD: (62, 62, 66),
+    SIDEWALK: (165, 162, 155),
+    GRASS: (86, 128, 60),
+    PARKING: (95, 95, 98),
+    MARKING: (230, 225, 200),
+    TREE: (45, 92, 40),
+    WATER: (52, 84, 112),
+    PLAZA: (192, 180, 160),
+}
 WINDOW_RGB = np.array([40, 55, 75], np.float32)  # the grid style's one window glass
 
 FACADES = np.array(
@@ -260,17 +271,8 @@ def build_grid_city(
     height = height.astype(np.float32)
 
     noise = rng.normal(0, 1, (n, n)).astype(np.float32)
-    base = {
-        ROAD: (62, 62, 66),
-        SIDEWALK: (165, 162, 155),
-        GRASS: (86, 128, 60),
-        PARKING: (95, 95, 98),
-        MARKING: (230, 225, 200),
-        TREE: (45, 92, 40),
-    }
-    for k, rgb in base.items():
-        sel = kind == k
-        colour[sel] = np.array(rgb, np.float32)
+    for k in (ROAD, SIDEWALK, GRASS, PARKING, MARKING, TREE):
+        colour[kind == k] = np.array(GROUND_COLOURS[k], np.float32)
     colour *= (1 + 0.06 * noise)[..., None]
     park_lines = (kind == PARKING) & ((X % 3.0) < 0.6)
     colour[park_lines] = (200, 200, 200)

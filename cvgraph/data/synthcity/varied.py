@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 from .city import (
     BUILDING,
     GRASS,
+    GROUND_COLOURS,
     MARKING,
     PARKING,
     PLAZA,
@@ -185,16 +186,8 @@ def build_varied_city(
         kind[square] = PLAZA
         park &= ~square
     noise = rng.normal(0, 1, (n, n)).astype(np.float32)
-    base = {
-        SIDEWALK: (165, 162, 155),
-        GRASS: (86, 128, 60),
-        PARKING: (95, 95, 98),
-        MARKING: (230, 225, 200),
-        WATER: (52, 84, 112),
-        PLAZA: (192, 180, 160),
-    }
-    for k, rgb in base.items():
-        colour[kind == k] = np.array(rgb, np.float32)
+    for k in (SIDEWALK, GRASS, PARKING, MARKING, WATER, PLAZA):
+        colour[kind == k] = np.array(GROUND_COLOURS[k], np.float32)
     colour[kind == ROAD] = tone[kind == ROAD][:, None]
     tree_mask = _trees(streets, kind, park | median, districts, kinds, rng, n)
     trees = (tree_mask > 0) & np.isin(kind, [GRASS, SIDEWALK, PARKING, PLAZA])
