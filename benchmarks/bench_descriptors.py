@@ -12,11 +12,11 @@ D = 4096 (the paper's).
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import numpy as np
 import torch
+from _output import print_figures
 
 from cvgraph.descriptors.model import PRESETS, CVMNet
 from cvgraph.descriptors.train import embed
@@ -65,12 +65,7 @@ def main() -> None:
         )
         rows[f"D{d}_numpy_topk_ms"] = 1e3 * _best(brute)
         rows[f"D{d}_same_neighbours"] = float(same)
-    rows = {key: round(v, 3) for key, v in rows.items()}
-    if args.json:
-        print(json.dumps(rows, indent=2))
-        return
-    for key, v in rows.items():
-        print(f"{key:28s} {v}")
+    print_figures(rows, args.json, width=28)
 
 
 if __name__ == "__main__":

@@ -15,11 +15,11 @@ samples preintegrated per key).
 from __future__ import annotations
 
 import argparse
-import json
 import time
 
 import gtsam
 import numpy as np
+from _output import print_figures
 from gtsam.symbol_shorthand import X
 
 from cvgraph.evidence.steps import DriveEvidence
@@ -117,12 +117,7 @@ def main() -> None:
     kitti = fuse_gps(load_kitti_imu())
     out["imu_kitti_keys"] = len(kitti["t"])
     out["imu_kitti_key_ms_median"] = 1e3 * float(np.median(kitti["step_s"]))
-    out = {k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}
-    if args.json:
-        print(json.dumps(out, indent=2))
-        return
-    for k, v in out.items():
-        print(f"{k:32s} {v}")
+    print_figures(out, args.json)
 
 
 if __name__ == "__main__":
