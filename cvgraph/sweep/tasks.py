@@ -14,7 +14,7 @@ import json
 import os
 from pathlib import Path
 
-from ..io import write_json
+from ..io import file_lock, write_json
 
 # Settings that decide the descriptors; everything else only changes the runs.
 DESCRIPTOR_PREFIXES = ("dataset.", "synthcity.", "train.")
@@ -99,6 +99,17 @@ def run_cell(
     )
     if out.is_file():
         return str(out)
+    # A retried task, or a second sweep on the same store, waits for the one
+    # computing this result and then finds it.
+    with file_lock(out.with_name(out.name + ".lock")):
+        if not out.is_file():
+            _compute_cell(
+                sets, method, run, splits, data_root, threads, prep, out, label
+            )
+    return str(out)
+
+
+def _compute_cell(sets, method, run, splits, data_root, threads, prep, out, label):
     from ..harness.metrics import track_metrics
     from ..harness.scenario import evaluate, realisations, step_interval
 
@@ -136,4 +147,3 @@ def run_cell(
             }
         )
     write_json(out, rows, indent=None)
-    return str(out)

@@ -23,6 +23,7 @@ def test_two_commands_at_once_build_one_network(tmp_path):
     ]
     outs = [p.communicate(timeout=600) for p in procs]
     assert [p.returncode for p in procs] == [0, 0], [o[1].decode() for o in outs]
+    assert outs[0][0] == outs[1][0]  # both report the same descriptors
     stderr = b"".join(o[1] for o in outs).decode()
     assert stderr.count("training one now") == 1, stderr
     assert "resuming" not in stderr
