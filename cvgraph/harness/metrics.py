@@ -32,6 +32,11 @@ class TrackMetrics:
     within_3sigma_x: float
     within_3sigma_y: float
     nees: float
+    # Per step, which autocorrelated errors along a drive do not invalidate:
+    # the share of steps whose NEES is within the χ²₂ 95 % point (a
+    # consistent estimator has about 0.95), and the median NEES (about 1.39).
+    nees_within_95: float
+    median_nees: float
     # Two-sided 95 % χ² bounds of the mean NEES over n_steps independent steps.
     nees_low: float = field(metadata=_PER_DRIVE)
     nees_high: float = field(metadata=_PER_DRIVE)
@@ -59,6 +64,7 @@ class TrackMetrics:
 
 
 METRIC_KEYS = tuple(f.name for f in fields(TrackMetrics))
+NEES_95 = float(chi2.ppf(0.95, 2))  # 5.991: the 95 % point of χ² with 2 dof
 RECALL_RADII = tuple(
     float(k[len("within_") : -1])
     for k in METRIC_KEYS
@@ -121,6 +127,8 @@ def track_metrics(
         within_3sigma_x=float(inside[:, 0].mean()),
         within_3sigma_y=float(inside[:, 1].mean()),
         nees=float(nees.mean()),
+        nees_within_95=float((nees <= NEES_95).mean()),
+        median_nees=float(np.median(nees)),
         nees_low=float(chi2.ppf(0.025, 2 * n) / n),
         nees_high=float(chi2.ppf(0.975, 2 * n) / n),
         step_ms=None if step_s is None else float(np.median(step_s) * 1e3),

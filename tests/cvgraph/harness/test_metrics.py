@@ -40,3 +40,22 @@ def test_runs_share_noise_per_run_and_differ_between_runs():
     deltas = np.array([m.delta for m in a[1].motions])
     np.testing.assert_allclose(dr(a[1])[-1], a[1].prior.mean + deltas.sum(axis=0))
     np.testing.assert_allclose(a[0].prior.cov, 16 * np.eye(2))
+
+
+def test_per_step_consistency_on_a_hand_made_track():
+    truth = np.zeros((4, 2))
+    mean = np.array([[1.0, 0.0], [0.0, 2.0], [3.0, 4.0], [0.0, 0.0]])
+    cov = np.array([np.eye(2)] * 4)
+    m = track_metrics(truth, mean, cov)
+    # NEES per step 1, 4, 25, 0: three of four within the χ²₂ 95 % point 5.99.
+    assert m.nees_within_95 == 0.75
+    assert m.median_nees == pytest.approx(2.5, rel=1e-5)
+
+
+def test_a_consistent_gaussian_track_has_95_percent_of_steps_inside():
+    rng = np.random.default_rng(3)
+    cov = np.array([[4.0, 1.0], [1.0, 2.0]])
+    err = rng.multivariate_normal([0, 0], cov, 20000)
+    m = track_metrics(np.zeros_like(err), err, np.broadcast_to(cov, (len(err), 2, 2)))
+    assert m.nees_within_95 == pytest.approx(0.95, abs=0.005)
+    assert m.median_nees == pytest.approx(2 * np.log(2), abs=0.03)
