@@ -110,7 +110,7 @@ def _cmd_dataset_show(args: argparse.Namespace) -> int:
 
     from .config import load_config
     from .data.registry import resolve
-    from .data.show import show
+    from .plots.dataset import show
 
     resolved = resolve(args.name, load_config(args.config, args.overrides))
     ds = resolved.load()

@@ -16,7 +16,7 @@ import logging
 import os
 import shutil
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -97,6 +97,23 @@ def file_lock(path: str | Path) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def lock_beside(path: str | Path) -> Path:
+    """The lock file that guards building ``path``: ``path`` + ``.lock``."""
+    path = Path(path)
+    return path.with_name(path.name + ".lock")
+
+
+def build_once(path: str | Path, done: Callable[[], bool], build: Callable[[], object]):
+    """Run ``build`` unless ``done()``; under ``path``'s lock, so that of two
+    processes asking at once one builds and the other waits, then finds it
+    done."""
+    if done():
+        return
+    with file_lock(lock_beside(path)):
+        if not done():
+            build()
 
 
 def write_text(path: str | Path, text: str) -> Path:

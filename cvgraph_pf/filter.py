@@ -110,9 +110,7 @@ class ParticleFilter:
     ) -> ParticleFilter:
         """``n_particles``, ``resampler`` and ``resample_below_ess`` from any
         object or mapping that has them (the rest keep their defaults)."""
-        own = settings_for(cls.__init__, conf)
-        for name in ("aerial_map", "likelihood", "rng"):
-            own.pop(name, None)
+        own = settings_for(cls.__init__, conf, ("aerial_map", "likelihood", "rng"))
         return cls(aerial_map, likelihood, rng=rng, **own)
 
     # --- state -----------------------------------------------------------------

@@ -15,6 +15,8 @@ import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import CvgraphError
 from ..io import write_text
 
@@ -24,11 +26,7 @@ UNCOVERED = {"manifest.json", SUMS}
 
 def sha256(path: Path) -> str:
     """The SHA-256 of a file, hex."""
-    h = hashlib.sha256()
-    with path.open("rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def record_checksums(folder: Path) -> Path:
@@ -71,8 +69,6 @@ class Verification:
 
 def verify(ds) -> Verification:
     """Check ``ds`` (a loaded ``Dataset``) file by file."""
-    import cv2
-
     report = Verification(ds.root)
     folders = [ds.root]
     images: dict[Path, tuple[int, int]] = {}
@@ -87,31 +83,48 @@ def verify(ds) -> Verification:
         a = ds.aerial(variant)
         size = (int(meta["width"]), int(meta["height"]))
         images.update((a.image_path(i), size) for i in range(len(a)))
+    recorded: dict[Path, tuple[str, Path]] = {}  # file -> (digest, its sums file)
     for folder in folders:
         sums = folder / SUMS
         if not sums.is_file():
             report.unrecorded.append(str(folder.relative_to(ds.root)) or ".")
             continue
         for name, digest in _read_sums(sums).items():
-            path = folder / name
-            if not path.is_file():
-                report.problems.append(f"{path}: listed in {sums} but missing")
-            elif sha256(path) != digest:
+            recorded[folder / name] = (digest, sums)
+    # Each file is read once: hashed if a digest was recorded, decoded if an image.
+    for path in [*recorded, *(p for p in images if p not in recorded)]:
+        if not path.is_file():
+            where = recorded[path][1] if path in recorded else "the dataset's tables"
+            report.problems.append(f"{path}: listed in {where} but missing")
+            continue
+        data = path.read_bytes()
+        if path in recorded:
+            digest, sums = recorded[path]
+            if hashlib.sha256(data).hexdigest() != digest:
                 report.problems.append(f"{path}: SHA-256 differs from {sums}")
             else:
                 report.checked += 1
-    for path, (width, height) in images.items():
-        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if img is None:
-            report.problems.append(f"{path}: cannot be decoded")
-        elif (img.shape[1], img.shape[0]) != (width, height):
-            report.problems.append(
-                f"{path}: decodes to {img.shape[1]}×{img.shape[0]}, "
-                f"manifest says {width}×{height}"
-            )
-        else:
-            report.decoded += 1
+        if path in images:
+            problem = _decode_problem(path, data, *images[path])
+            if problem:
+                report.problems.append(problem)
+            else:
+                report.decoded += 1
     return report
+
+
+def _decode_problem(path: Path, data: bytes, width: int, height: int) -> str | None:
+    import cv2
+
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        return f"{path}: cannot be decoded"
+    if (img.shape[1], img.shape[0]) != (width, height):
+        return (
+            f"{path}: decodes to {img.shape[1]}×{img.shape[0]}, "
+            f"manifest says {width}×{height}"
+        )
+    return None
 
 
 def describe(report: Verification) -> str:

@@ -17,7 +17,7 @@ import numpy as np
 from ..data.dataset import Dataset
 from ..data.registry import Resolved, data_root
 from ..errors import CvgraphError
-from ..io import file_lock
+from ..io import build_once
 from .pairs import concat_pairs
 from .store import Descriptors, check_against, load_descriptors, read_external
 
@@ -70,13 +70,11 @@ def ensure_model(
 ) -> Path:
     """A trained model for this dataset variant and config (training it if none)."""
     out = model_dir(resolved, train_cfg)
-    if (out / "model.json").is_file():
-        return out
-    # One process trains; another asking for the same model waits, then finds it.
-    with file_lock(out.with_name(out.name + ".lock")):
-        if (out / "model.json").is_file():
-            return out
-        _train_model(resolved, ds, train_cfg, out, progress)
+    build_once(
+        out,
+        (out / "model.json").is_file,
+        lambda: _train_model(resolved, ds, train_cfg, out, progress),
+    )
     return out
 
 
@@ -165,15 +163,13 @@ def ensure_descriptors(
     mdir = ensure_model(resolved, ds, train_cfg, progress)
     mkey = _file_hash(mdir / "model.safetensors")
     cache = data_root() / "descriptors" / dataset_key(resolved) / f"cvmnet-{mkey}.npz"
-    if cache.is_file():
-        return load_descriptors(cache)
-    with file_lock(cache.with_name(cache.name + ".lock")):
-        if cache.is_file():
-            return load_descriptors(cache)
-        return _embed_all(resolved, ds, mdir, mkey, cache)
+    build_once(
+        cache, cache.is_file, lambda: _embed_all(resolved, ds, mdir, mkey, cache)
+    )
+    return load_descriptors(cache)
 
 
-def _embed_all(resolved, ds, mdir: Path, mkey: str, cache: Path) -> Descriptors:
+def _embed_all(resolved, ds, mdir: Path, mkey: str, cache: Path) -> None:
     from .pairs import read_aerial, read_ground
     from .train import embed, load_model
 
@@ -188,7 +184,7 @@ def _embed_all(resolved, ds, mdir: Path, mkey: str, cache: Path) -> Descriptors:
         "model_dir": str(mdir),
         "trained_on": ds.name,
     }
-    return load_descriptors(Descriptors(ground, aerial, ident).save(cache))
+    Descriptors(ground, aerial, ident).save(cache)
 
 
 def import_descriptors(

@@ -101,7 +101,9 @@ class FactorGraphLocalizer:
         if mode not in MODES:
             raise CvgraphError(f"graph.mode: '{mode}' is not one of {', '.join(MODES)}")
         self.mode, self.fixes = mode, fixes or FixModel()
-        self.kernel, self.kernel_width = kernel, kernel_width
+        # "none" (as the config spells it) and None both mean no kernel.
+        self.kernel = None if kernel == "none" else kernel
+        self.kernel_width = kernel_width
         self.lag_s, self.dt, self.gnc = lag_s, dt, gnc
         robust(gaussian(np.eye(2)), kernel, kernel_width)  # validate the kernel now
         self._started = False
@@ -111,17 +113,9 @@ class FactorGraphLocalizer:
         cls, graph: object, mode: str, dt: float, ppf: object | None = None
     ) -> FactorGraphLocalizer:
         """The localizer in ``mode`` for a drive of ``dt``-second steps, from the
-        graph's settings (``kernel: none`` is no kernel) and the PPF's fix."""
-        own = settings_for(cls, graph)
-        if own.get("kernel") == "none":
-            own["kernel"] = None
-        own.pop("fixes", None)
-        return cls(
-            mode=mode,
-            fixes=FixModel.from_config(graph, ppf),
-            dt=dt,
-            **{k: v for k, v in own.items() if k not in ("mode", "dt")},
-        )
+        graph's settings and the PPF's fix."""
+        own = settings_for(cls, graph, ("mode", "fixes", "dt"))
+        return cls(mode=mode, fixes=FixModel.from_config(graph, ppf), dt=dt, **own)
 
     # --- contract -------------------------------------------------------------
     def start(self, prior: Gaussian) -> Belief:

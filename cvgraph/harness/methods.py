@@ -14,14 +14,18 @@ from ..errors import CvgraphError
 from ..graph import FactorGraphLocalizer
 
 Factory = Callable[..., object]  # (cfg, aerial_map, rng) -> Estimator
+# Every entry is called as (cfg, aerial_map, rng, step_s).
 _REGISTRY: dict[str, Factory] = {}
-# Built-in factories that also need the drive's step interval (s).
-_TIMED: set[str] = set()
 
 
-def register(name: str, factory: Factory) -> None:
-    """Make ``name`` a method; ``factory(cfg, aerial_map, rng)`` -> an estimator."""
-    _REGISTRY[name] = factory
+def register(name: str, factory: Factory, timed: bool = False) -> None:
+    """Make ``name`` a method; ``factory(cfg, aerial_map, rng)`` -> an estimator
+    (with ``timed``, ``factory(cfg, aerial_map, rng, step_s)``: it also needs
+    the drive's step interval in seconds)."""
+    if timed:
+        _REGISTRY[name] = factory
+    else:
+        _REGISTRY[name] = lambda cfg, amap, rng, step_s: factory(cfg, amap, rng)
 
 
 class DeadReckoning:
@@ -56,10 +60,9 @@ def _graph(mode: str) -> Factory:
 register("dr", lambda cfg, amap, rng: DeadReckoning())
 register("capf", _filter(lambda cfg: pf.CAPF.from_config(cfg.capf)))
 register("ppf", _filter(lambda cfg: pf.PPF.from_config(cfg.ppf)))
-register("fg-isam2", _graph("isam2"))
-register("fg-fixed-lag", _graph("fixed_lag"))
-register("fg-smoother", _graph("smoother"))
-_TIMED.update({"fg-isam2", "fg-fixed-lag", "fg-smoother"})
+register("fg-isam2", _graph("isam2"), timed=True)
+register("fg-fixed-lag", _graph("fixed_lag"), timed=True)
+register("fg-smoother", _graph("smoother"), timed=True)
 SMOOTHED = {"fg-smoother"}
 
 
@@ -78,9 +81,7 @@ def build(name: str, cfg, amap, rng, step_s: float):
     if name not in _REGISTRY:
         known = ", ".join([*_REGISTRY, *cfg.compare.custom])
         raise CvgraphError(f"compare.methods: unknown method '{name}' (known: {known})")
-    if name in _TIMED:
-        return _REGISTRY[name](cfg, amap, rng, step_s)
-    return _REGISTRY[name](cfg, amap, rng)
+    return _REGISTRY[name](cfg, amap, rng, step_s)
 
 
 def smoothed(name: str) -> bool:

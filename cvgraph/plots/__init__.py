@@ -7,6 +7,13 @@ from pathlib import Path
 from ..io import atomic_file
 
 
+def write_figure(fig, path: Path, dpi: int, fmt: str = "png") -> Path:
+    """Write ``fig`` to ``path`` atomically in ``fmt`` (the figure stays open)."""
+    with atomic_file(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format=fmt)
+    return Path(path)
+
+
 def save_figure(
     fig, folder: Path, name: str, formats=("png", "pdf"), dpi: int = 130
 ) -> list[Path]:
@@ -14,10 +21,8 @@ def save_figure(
     atomically, and close it."""
     import matplotlib.pyplot as plt
 
-    paths = []
-    for ext in formats:
-        paths.append(Path(folder) / f"{name}.{ext}")
-        with atomic_file(paths[-1]) as tmp:
-            fig.savefig(tmp, dpi=dpi, format=ext)
+    paths = [
+        write_figure(fig, Path(folder) / f"{name}.{ext}", dpi, ext) for ext in formats
+    ]
     plt.close(fig)
     return paths

@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..io import atomic_file
+from . import write_figure
 
 
 def draw_evidence(reports: dict, path: Path, bad_m: float = 25.0) -> Path:
@@ -50,8 +50,6 @@ def draw_evidence(reports: dict, path: Path, bad_m: float = 25.0) -> Path:
         ax.set_xlabel("step")
         ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
-    path = Path(path)
-    with atomic_file(path) as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
+    write_figure(fig, path, dpi=120)
     plt.close(fig)
-    return path
+    return Path(path)

@@ -52,7 +52,12 @@ class Sweep:
     def config(self, cell: Cell):
         """The resolved config of ``cell`` as its tasks run it (strict: a
         mistyped key fails), the sweep's training threads included."""
-        return load_config(None, [*cell.as_sets(), f"train.threads={self.threads}"])
+        return task_config(cell.as_sets(), self.threads)
+
+
+def task_config(sets: list[str], threads: int):
+    """The config a sweep task runs: its overrides, trained with ``threads``."""
+    return load_config(None, [*sets, f"train.threads={threads}"])
 
 
 def _check_overrides(path: Path, items: dict) -> None:

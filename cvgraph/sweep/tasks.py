@@ -14,7 +14,7 @@ import json
 import os
 from pathlib import Path
 
-from ..io import file_lock, write_json
+from ..io import build_once, write_json
 
 # Settings that decide the descriptors; everything else only changes the runs.
 DESCRIPTOR_PREFIXES = ("dataset.", "synthcity.", "train.")
@@ -29,9 +29,9 @@ def descriptor_sets(sets: list[str]) -> list[str]:
 
 def _config(sets: list[str], data_root: str, threads: int):
     os.environ["CVGRAPH_DATA"] = data_root
-    from ..config import load_config
+    from .spec import task_config
 
-    return load_config(None, [*sets, f"train.threads={threads}"])
+    return task_config(sets, threads)
 
 
 def prepare(sets: list[str], data_root: str, threads: int) -> dict:
@@ -97,15 +97,15 @@ def run_cell(
         / "runs"
         / f"{result_key(sets, method, run, splits, prep['weights'])}.json"
     )
-    if out.is_file():
-        return str(out)
     # A retried task, or a second sweep on the same store, waits for the one
     # computing this result and then finds it.
-    with file_lock(out.with_name(out.name + ".lock")):
-        if not out.is_file():
-            _compute_cell(
-                sets, method, run, splits, data_root, threads, prep, out, label
-            )
+    build_once(
+        out,
+        out.is_file,
+        lambda: _compute_cell(
+            sets, method, run, splits, data_root, threads, prep, out, label
+        ),
+    )
     return str(out)
 
 

@@ -19,7 +19,14 @@ import numpy as np
 from tqdm import tqdm
 
 from ...errors import CvgraphError
-from ...io import atomic_dir, atomic_file, file_lock, remove_leftovers, write_json
+from ...io import (
+    atomic_dir,
+    atomic_file,
+    file_lock,
+    lock_beside,
+    remove_leftovers,
+    write_json,
+)
 from ..manifest import FORMAT_VERSION
 from ..tables import read_table, write_table
 from ..verify import record_checksums
@@ -229,7 +236,7 @@ def ensure_synthcity(
                 f"dataset: altitude {alt} m / pitch {pitch}° outside 5–500 m, −90…−30°"
             )
     target = data_root / "synthcity" / config_hash(cfg)
-    with file_lock(target.with_name(target.name + ".lock")):
+    with file_lock(lock_beside(target)):
         _remove_leftovers(target)
         if not (target / "manifest.json").exists():
             logger.warning("synthcity: generating the city in %s (first use)", target)

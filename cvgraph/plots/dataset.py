@@ -13,8 +13,8 @@ import matplotlib.patheffects as effects
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..io import atomic_file
-from .dataset import Dataset, read_image
+from ..data.dataset import Dataset, read_image
+from . import write_figure
 
 COLOURS = {"train": "#d62728", "test": "#1f5fd6", "extra": "#f0c020"}
 
@@ -119,7 +119,6 @@ def show(
             sub.set_yticks([])
             sub.set_title(title, fontsize=9, loc="left")
     fig.subplots_adjust(left=0.05, right=0.99, top=0.93, bottom=0.06)
-    with atomic_file(out) as tmp:
-        fig.savefig(tmp, dpi=110, format="png")
+    write_figure(fig, out, dpi=110)
     plt.close(fig)
     return Path(out)
