@@ -204,11 +204,16 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
     from .config import load_config
     from .harness.compare import run_comparison
+    from .harness.methods import factorial
     from .harness.report import compare_json, compare_tables
     from .plots.compare import draw_all
 
     cfg = load_config(args.config, args.overrides)
+    if args.factorial and args.methods:
+        raise CvgraphError("compare: give --methods or --factorial, not both")
     methods = args.methods.split(",") if args.methods else cfg.compare.methods
+    if args.factorial:
+        methods = factorial()
     runs = args.runs if args.runs is not None else cfg.runs
     start = args.start or cfg.start.mode
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -350,7 +355,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = dataset_command(
         "compare", "every estimator on the same descriptors and noise", "synthcity"
     )
-    p.add_argument("--methods", help="comma-separated (default: compare.methods)")
+    p.add_argument("--methods", help="comma-separated ESTIMATOR:MODEL, dr or alias")
+    p.add_argument("--factorial", action="store_true", help="every estimator × model")
     p.add_argument(
         "--runs", type=int, help="runs with common random numbers (default 5)"
     )

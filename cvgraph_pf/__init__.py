@@ -11,10 +11,13 @@ from .fixes import (
     DEFAULT_BANDWIDTH,
     PAPER_PAIRING_SIGMA,
     Fix,
+    FixModel,
     cluster_fixes,
     mean_shift,
 )
-from .likelihoods import CAPF, PPF, Likelihood, Update
+from .kernels import KERNEL_WIDTHS, KERNELS, robust_loss
+from .likelihoods import CAPF, PPF, Likelihood, MeasurementModel, RobustFix, Update
+from .priors import PositionPrior, Priors, site_from_likelihood
 from .resampling import RESAMPLERS, ess, get_resampler
 from .state import Belief, Gaussian, Motion
 
@@ -23,6 +26,8 @@ __version__ = "0.1.0"
 __all__ = [
     "CAPF",
     "DEFAULT_BANDWIDTH",
+    "KERNELS",
+    "KERNEL_WIDTHS",
     "PAPER_PAIRING_SIGMA",
     "PPF",
     "RESAMPLERS",
@@ -33,15 +38,22 @@ __all__ = [
     "Estimator",
     "Evidence",
     "Fix",
+    "FixModel",
     "Gaussian",
     "Likelihood",
+    "MeasurementModel",
     "Motion",
     "ParticleFilter",
+    "PositionPrior",
+    "Priors",
+    "RobustFix",
     "Update",
     "cluster_fixes",
     "ess",
     "get_resampler",
     "mean_shift",
     "prior_from_query",
+    "robust_loss",
     "settings_for",
+    "site_from_likelihood",
 ]

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._config import settings_for
 from ._validate import float_array, positive
 from .errors import CvgraphError
 
@@ -146,3 +147,54 @@ def cluster_fixes(
         )
         for _, _, mean, cov, rows, center in clusters
     )
+
+
+@dataclass
+class FixModel:
+    """How a mean-shift fix becomes a position measurement (the robust fix
+    model: the graph's priors and the ``RobustFix`` likelihood).
+
+    The covariance is the standard error of the cluster mean — the members'
+    spread, never below the pairing noise, over the support — times
+    ``spread_weight`` (retrievals of neighbouring images are not independent),
+    plus ``floor_sigma``² per axis for what averaging cannot remove; all of it
+    times ``correlation_steps``: consecutive queries retrieve overlapping
+    images, so their fixes err together, and a run of L correlated fixes
+    carries about the information of one. On synthcity the fix errors'
+    autocorrelation is 0.65 at one step and 0.28 at fifteen (integrated time
+    ≈ 35 steps); 15 is the default. A fix with fewer than ``min_support``
+    members is not used; ``clusters`` is how many of a step's largest
+    clusters are.
+    """
+
+    k: int = 20
+    bandwidth: float = DEFAULT_BANDWIDTH
+    pairing_sigma: float = PAPER_PAIRING_SIGMA
+    floor_sigma: float = 3.0
+    min_support: int = 3
+    clusters: int = 1
+    spread_weight: float = 4.0
+    correlation_steps: float = 15.0
+
+    @classmethod
+    def from_config(cls, conf: object, ppf: object | None = None) -> FixModel:
+        """From any settings object, with the fix's ``k`` and ``bandwidth``
+        from the PPF's when given (the graph and the PPF share one fix)."""
+        own = settings_for(cls, conf)
+        if ppf is not None:
+            own.update({n: getattr(ppf, n) for n in ("k", "bandwidth")})
+        return cls(**own)
+
+    def used(self, fixes: tuple[Fix, ...]) -> list[Fix]:
+        """The fixes of one step this model uses, largest first."""
+        return [f for f in fixes[: self.clusters] if f.support >= self.min_support]
+
+    def covariance(self, fix: Fix) -> np.ndarray:
+        """The measurement covariance of ``fix`` (m²)."""
+        n = max(fix.support, 1)
+        spread = np.maximum(fix.cov, 0.0) if fix.support > 1 else np.zeros((2, 2))
+        spread = spread + np.eye(2) * max(
+            0.0, self.pairing_sigma**2 - np.trace(spread) / 2
+        )
+        cov = self.spread_weight * spread / n + np.eye(2) * self.floor_sigma**2
+        return self.correlation_steps * cov

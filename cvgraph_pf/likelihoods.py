@@ -1,4 +1,10 @@
-"""The paper's two ways of weighting particles with cross-view evidence."""
+"""Measurement models: the paper's two ways of weighting particles with
+cross-view evidence (PPF, CAPF) and the robust fix model (``RobustFix``).
+
+Each model answers both estimator families: ``log_likelihood`` weights a
+particle filter's particles, ``priors`` gives a factor graph its position
+priors for the same step (``cvgraph_pf.priors``).
+"""
 
 from __future__ import annotations
 
@@ -12,7 +18,10 @@ from ._validate import covariance2, float_array, positive, positive_int
 from .aerial_map import AerialMap
 from .errors import CvgraphError
 from .evidence import Evidence
-from .fixes import DEFAULT_BANDWIDTH, Fix
+from .fixes import DEFAULT_BANDWIDTH, Fix, FixModel
+from .kernels import check_kernel, kernel_width, robust_loss
+from .priors import PositionPrior, Priors, site_from_likelihood
+from .state import Gaussian
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +44,20 @@ class Likelihood(Protocol):
     def log_likelihood(
         self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
     ) -> Update: ...
+
+
+class MeasurementModel(Likelihood, Protocol):
+    """A likelihood that can also give a factor graph its position priors,
+    given the graph's prediction for the step."""
+
+    def priors(
+        self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian
+    ) -> Priors: ...
+
+
+def _maha2(r: np.ndarray, info: np.ndarray) -> np.ndarray:
+    a, b, c = info[0, 0], info[0, 1], info[1, 1]
+    return a * r[:, 0] ** 2 + 2.0 * b * r[:, 0] * r[:, 1] + c * r[:, 1] ** 2
 
 
 def measurement_cov(sigma_o: object, sigma_o_is: str = "variance") -> np.ndarray:
@@ -108,14 +131,29 @@ class PPF:
             return Update(
                 None, fix, f"largest cluster has {fix.support} < {self.min_support}"
             )
-        r = particles - fix.mean
-        a, b, c = self._info[0, 0], self._info[0, 1], self._info[1, 1]
-        maha2 = a * r[:, 0] ** 2 + 2.0 * b * r[:, 0] * r[:, 1] + c * r[:, 1] ** 2
+        maha2 = _maha2(particles - fix.mean, self._info)
         if self.gate is not None and maha2.min() > self.gate**2:
             return Update(
                 None, fix, f"fix outside the {self.gate}σ gate of all particles"
             )
         return Update(-0.5 * maha2, fix)
+
+    def priors(
+        self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian
+    ) -> Priors:
+        """The fix as a Gaussian prior of covariance Σo, no kernel; the gate is
+        taken against the prediction (its covariance plus Σo)."""
+        fix = evidence.fixes(self.k, self.bandwidth)[0]
+        if fix.support < self.min_support:
+            return Priors(
+                (), fix, f"largest cluster has {fix.support} < {self.min_support}"
+            )
+        if self.gate is not None:
+            info = np.linalg.inv(np.asarray(predicted.cov) + self.sigma_o)
+            r = (fix.mean - np.asarray(predicted.mean))[None, :]
+            if _maha2(r, info)[0] > self.gate**2:
+                return Priors((), fix, f"fix outside the {self.gate}σ gate")
+        return Priors((PositionPrior(fix.mean, self.sigma_o),), fix)
 
 
 class CAPF:
@@ -125,7 +163,11 @@ class CAPF:
     A distance of exactly zero is clipped to ``eps`` so the weight stays finite.
     ``max_reach`` (m, off by default) gives zero weight to a particle whose
     nearest aerial image is farther than that: it stands outside the map.
+    A factor graph gets the compare-all likelihood near its prediction as a
+    moment-matched Gaussian (``priors``), so it needs the prediction.
     """
+
+    needs_prediction = True
 
     def __init__(self, max_reach: float | None = None, eps: float = 1e-12) -> None:
         self.max_reach = (
@@ -153,3 +195,100 @@ class CAPF:
             log_w[near] = -np.log(np.maximum(evidence.distances(idx[near]), self.eps))
             return Update(log_w)
         return Update(-np.log(np.maximum(evidence.distances(idx), self.eps)))
+
+    def priors(
+        self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian
+    ) -> Priors:
+        """The compare-all likelihood over the aerial images near the
+        prediction, as the Gaussian site that moment matching gives."""
+        if aerial_map is None:
+            raise CvgraphError(
+                "CAPF priors: the compare-all model needs the aerial map"
+            )
+        site = site_from_likelihood(
+            lambda pts: self.log_likelihood(pts, evidence, aerial_map).log_w,
+            predicted,
+        )
+        if site is None:
+            return Priors((), None, "compare-all likelihood flat near the prediction")
+        return Priors((site,))
+
+
+class RobustFix:
+    """The robust fix model: each used mean-shift fix (``FixModel``: support,
+    clusters, covariance) a Gaussian in position under a robust ``kernel``.
+
+    For a particle filter ``log w_i = −Σ_fixes ρ(e_i)``, with ``e_i`` the
+    particle's Mahalanobis distance to the fix and ρ the kernel's loss
+    (``cvgraph_pf.kernels``, GTSAM's losses); for a graph, the same fixes as
+    robust priors, so both families weigh a position alike.
+    """
+
+    def __init__(
+        self,
+        fixes: FixModel | None = None,
+        kernel: str | None = "gm",
+        kernel_width: float | None = None,
+    ) -> None:
+        self.fixes = fixes or FixModel()
+        self.kernel = check_kernel(kernel, "RobustFix kernel")
+        self.kernel_width = kernel_width
+        if kernel_width is not None:
+            positive(kernel_width, "RobustFix kernel_width")
+
+    @classmethod
+    def from_config(cls, conf: object, ppf: object | None = None) -> RobustFix:
+        """From the graph's settings (kernel, fix model), the fix's ``k`` and
+        ``bandwidth`` from the PPF's."""
+        own = settings_for(cls.__init__, conf, ("fixes",))
+        return cls(FixModel.from_config(conf, ppf), **own)
+
+    def __repr__(self) -> str:
+        return (
+            f"RobustFix({self.fixes}, kernel={self.kernel}, width={self.kernel_width})"
+        )
+
+    @property
+    def bandwidth(self) -> float:
+        return self.fixes.bandwidth
+
+    def _used(self, evidence: Evidence) -> tuple[list[Fix], Fix | None, str | None]:
+        fm = self.fixes
+        found = evidence.fixes(fm.k, fm.bandwidth)
+        used = fm.used(found)
+        for fix in used:
+            if not np.isfinite(fix.mean).all():
+                raise CvgraphError("RobustFix: a fix is not finite")
+        if used:
+            return used, used[0], None
+        first = found[0] if found else None
+        n = first.support if first else 0
+        return [], first, f"largest cluster has {n} < {fm.min_support}"
+
+    def log_likelihood(
+        self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
+    ) -> Update:
+        used, fix, reason = self._used(evidence)
+        if not used:
+            return Update(None, fix, reason)
+        width = kernel_width(self.kernel, self.kernel_width)
+        ll = np.zeros(len(particles))
+        for f in used:
+            info = np.linalg.inv(self.fixes.covariance(f))
+            ll -= robust_loss(_maha2(particles - f.mean, info), self.kernel, width)
+        return Update(ll, fix)
+
+    def priors(
+        self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian
+    ) -> Priors:
+        used, fix, reason = self._used(evidence)
+        return Priors(
+            tuple(
+                PositionPrior(
+                    f.mean, self.fixes.covariance(f), self.kernel, self.kernel_width
+                )
+                for f in used
+            ),
+            fix,
+            reason,
+        )

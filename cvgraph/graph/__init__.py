@@ -1,6 +1,8 @@
 """The GTSAM factor-graph backend."""
 
-from .localizer import MODES, FactorGraphLocalizer, FixModel
+from cvgraph_pf import FixModel
+
+from .localizer import MODES, FactorGraphLocalizer
 from .nodes import PoseMotion, world_covariance
 
 __all__ = [

@@ -6,18 +6,19 @@ smoother over the whole drive. It meets the estimator contract of ``cvgraph_pf``
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 
 import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import X
 
 from cvgraph_pf import (
-    DEFAULT_BANDWIDTH,
-    PAPER_PAIRING_SIGMA,
+    AerialMap,
     Belief,
     Gaussian,
+    MeasurementModel,
     Motion,
+    PositionPrior,
+    RobustFix,
     settings_for,
 )
 from cvgraph_pf.evidence import Evidence
@@ -31,50 +32,6 @@ logger = logging.getLogger("cvgraph")
 MODES = ("isam2", "fixed_lag", "smoother")
 
 
-@dataclass
-class FixModel:
-    """How a mean-shift fix becomes a position prior.
-
-    The prior's covariance is the standard error of the cluster mean — the
-    members' spread, never below the pairing noise, over the support — times
-    ``spread_weight`` (retrievals of neighbouring images are not independent),
-    plus ``floor_sigma``² per axis for what averaging cannot remove; all of it
-    times ``correlation_steps``: consecutive queries retrieve overlapping
-    images, so their fixes err together, and a run of L correlated fixes
-    carries about the information of one. On synthcity the fix errors'
-    autocorrelation is 0.65 at one step and 0.28 at fifteen (integrated time
-    ≈ 35 steps); 15 is the default.
-    """
-
-    k: int = 20
-    bandwidth: float = DEFAULT_BANDWIDTH
-    pairing_sigma: float = PAPER_PAIRING_SIGMA
-    floor_sigma: float = 3.0
-    min_support: int = 3
-    clusters: int = 1
-    spread_weight: float = 4.0
-    correlation_steps: float = 15.0
-
-    @classmethod
-    def from_config(cls, graph: object, ppf: object | None = None) -> FixModel:
-        """From the graph's settings, with the fix's ``k`` and ``bandwidth`` from
-        the PPF's (the graph and the PPF share one fix); unset fields keep
-        their defaults."""
-        own = settings_for(cls, graph)
-        if ppf is not None:
-            own.update({n: getattr(ppf, n) for n in ("k", "bandwidth")})
-        return cls(**own)
-
-    def covariance(self, fix: Fix) -> np.ndarray:
-        n = max(fix.support, 1)
-        spread = np.maximum(fix.cov, 0.0) if fix.support > 1 else np.zeros((2, 2))
-        spread = spread + np.eye(2) * max(
-            0.0, self.pairing_sigma**2 - np.trace(spread) / 2
-        )
-        cov = self.spread_weight * spread / n + np.eye(2) * self.floor_sigma**2
-        return self.correlation_steps * cov
-
-
 class FactorGraphLocalizer:
     """``start(prior)``, ``step(motion, evidence) -> Belief``, ``track()``.
 
@@ -82,40 +39,58 @@ class FactorGraphLocalizer:
     ``fixed_lag`` (incremental fixed-lag smoother, ``lag_s`` seconds of
     ``dt``-spaced steps), ``smoother`` (the whole drive at the end, by
     Levenberg–Marquardt, or by GNC with a truncated-least-squares loss when
-    ``gnc``). ``kernel`` wraps every fix prior (huber, cauchy, gm, dcs, none).
+    ``gnc``). ``model`` is the measurement model whose ``priors`` each step
+    adds (default: ``RobustFix``, the mean-shift fix under Geman–McClure); a
+    model that needs the aerial map (compare-all) is given ``aerial_map``.
+    Every model is handed the step's prediction (the last solved belief plus
+    the odometry); the smoother, which solves only at the end, keeps an iSAM2
+    beside it for a model that needs one (``needs_prediction``).
     """
 
     def __init__(
         self,
         mode: str = "isam2",
-        fixes: FixModel | None = None,
-        kernel: str | None = "gm",
-        kernel_width: float | None = None,
+        model: MeasurementModel | None = None,
         lag_s: float = 20.0,
         dt: float = 0.2,
         gnc: bool = False,
         odometry: str = "point2",
+        aerial_map: AerialMap | None = None,
     ) -> None:
         self.odometry = odometry
         self._nodes = node_type(odometry)
         if mode not in MODES:
             raise CvgraphError(f"graph.mode: '{mode}' is not one of {', '.join(MODES)}")
-        self.mode, self.fixes = mode, fixes or FixModel()
-        # "none" (as the config spells it) and None both mean no kernel.
-        self.kernel = None if kernel == "none" else kernel
-        self.kernel_width = kernel_width
+        self.mode = mode
+        self.model = RobustFix() if model is None else model
+        if not callable(getattr(self.model, "priors", None)):
+            raise CvgraphError(
+                f"graph: measurement model {self.model!r} has no priors()"
+            )
+        self.aerial_map = aerial_map
         self.lag_s, self.dt, self.gnc = lag_s, dt, gnc
-        robust(gaussian(np.eye(2)), kernel, kernel_width)  # validate the kernel now
+        self._online = mode != "smoother" or getattr(
+            self.model, "needs_prediction", False
+        )
         self._started = False
 
     @classmethod
     def from_config(
-        cls, graph: object, mode: str, dt: float, ppf: object | None = None
+        cls,
+        graph: object,
+        mode: str,
+        dt: float,
+        ppf: object | None = None,
+        model: MeasurementModel | None = None,
+        aerial_map: AerialMap | None = None,
     ) -> FactorGraphLocalizer:
         """The localizer in ``mode`` for a drive of ``dt``-second steps, from the
-        graph's settings and the PPF's fix."""
-        own = settings_for(cls, graph, ("mode", "fixes", "dt"))
-        return cls(mode=mode, fixes=FixModel.from_config(graph, ppf), dt=dt, **own)
+        graph's settings; ``model`` by default the robust fix of the graph's
+        settings with the PPF's fix."""
+        own = settings_for(cls, graph, ("mode", "model", "dt", "aerial_map"))
+        if model is None:
+            model = RobustFix.from_config(graph, ppf)
+        return cls(mode, model, dt=dt, aerial_map=aerial_map, **own)
 
     # --- contract -------------------------------------------------------------
     def start(self, prior: Gaussian) -> Belief:
@@ -128,19 +103,20 @@ class FactorGraphLocalizer:
         self._guess = [np.array(prior.mean)]
         self._pred_cov = [np.array(prior.cov)]
         self._graph = gtsam.NonlinearFactorGraph()  # prior and odometry, all steps
-        self._fix_list: list[tuple[int, np.ndarray, np.ndarray]] = []
+        self._fix_list: list[tuple[int, PositionPrior]] = []
         self._new = gtsam.NonlinearFactorGraph()
         self._new_values = gtsam.Values()
         self._stamps = gtsam.FixedLagSmootherKeyTimestampMap()
         self._yaw = [0.0]
         self._belief_mean = np.array(prior.mean)  # the latest solved position
+        self._predicted = Gaussian(prior.mean, prior.cov)
         factor, value = self._nodes.start(X(0), prior.mean, prior.cov)
         self._add(factor)
         self._new_values.insert(X(0), value)
         self._stamps.insert((X(0), 0.0))
         self.n_fixes = 0
         self.n_outliers = 0  # fixes the GNC smoother rejected
-        if self.mode == "isam2":
+        if self.mode == "isam2" or (self.mode == "smoother" and self._online):
             params = gtsam.ISAM2Params()
             params.setRelinearizeThreshold(0.01)
             self._solver = gtsam.ISAM2(params)
@@ -171,6 +147,7 @@ class FactorGraphLocalizer:
             self._guess.append(guess)
             self._pred_cov.append(self._pred_cov[-1] + motion.cov)
             self._stamps.insert((key, self.t * self.dt))
+            self._predicted = Gaussian(guess, self._belief_cov + motion.cov)
         used = self._add_fixes(evidence)
         return self._solve(used)
 
@@ -183,32 +160,26 @@ class FactorGraphLocalizer:
     def _add_fixes(self, evidence: Evidence | None) -> Fix | None:
         if evidence is None or not getattr(evidence, "valid", True):
             return None
-        fm = self.fixes
-        found = [
-            f
-            for f in evidence.fixes(fm.k, fm.bandwidth)[: fm.clusters]
-            if f.support >= fm.min_support
-        ]
-        for fix in found:
-            if not np.isfinite(fix.mean).all():
-                raise CvgraphError(f"graph: non-finite fix at step {self.t}")
-            cov = fm.covariance(fix)
-            self._fix_list.append((self.t, fix.mean, cov))
-            noise = robust(gaussian(cov), self.kernel, self.kernel_width)
+        answer = self.model.priors(evidence, self.aerial_map, self._predicted)
+        for prior in answer.priors:
+            if not np.isfinite(prior.mean).all():
+                raise CvgraphError(f"graph: non-finite prior at step {self.t}")
+            self._fix_list.append((self.t, prior))
+            noise = robust(gaussian(prior.cov), prior.kernel, prior.kernel_width)
             self._add(
-                self._nodes.position_prior(X(self.t), fix.mean, noise), keep=False
+                self._nodes.position_prior(X(self.t), prior.mean, noise), keep=False
             )
-        self.n_fixes += len(found)
-        return found[0] if found else None
+        self.n_fixes += len(answer.priors)
+        return answer.fix if answer.priors else None
 
     def _solve(self, fix: Fix | None) -> Belief:
         key = X(self.t)
         try:
-            if self.mode in ("isam2", "fixed_lag"):
-                if self.mode == "isam2":
-                    self._solver.update(self._new, self._new_values)
-                else:
+            if self._online:
+                if self.mode == "fixed_lag":
                     self._solver.update(self._new, self._new_values, self._stamps)
+                else:
+                    self._solver.update(self._new, self._new_values)
                 read = self._nodes.reader(self._solver)
                 mean, cov = self._nodes.mean_cov(
                     read(key), self._solver.marginalCovariance(key)
@@ -222,7 +193,7 @@ class FactorGraphLocalizer:
         self._new = gtsam.NonlinearFactorGraph()
         self._new_values = gtsam.Values()
         self._stamps = gtsam.FixedLagSmootherKeyTimestampMap()
-        self._belief_mean = np.array(mean)
+        self._belief_mean, self._belief_cov = np.array(mean), np.array(cov)
         reason = "batch smoother: see track()" if self.mode == "smoother" else None
         return Belief(mean, cov, fix, False, reason)
 
@@ -235,13 +206,11 @@ class FactorGraphLocalizer:
             initial.insert(X(t), self._nodes.value(g, self._yaw[t]))
         graph = gtsam.NonlinearFactorGraph(self._graph)
         n_known = graph.size()
-        for t, mean, cov in self._fix_list:
-            noise = (
-                gaussian(cov)
-                if self.gnc
-                else robust(gaussian(cov), self.kernel, self.kernel_width)
-            )
-            graph.add(self._nodes.position_prior(X(t), mean, noise))
+        for t, prior in self._fix_list:
+            noise = gaussian(prior.cov)
+            if not self.gnc:
+                noise = robust(noise, prior.kernel, prior.kernel_width)
+            graph.add(self._nodes.position_prior(X(t), prior.mean, noise))
         if self.mode == "isam2":
             values = self._solver.calculateEstimate()
         else:

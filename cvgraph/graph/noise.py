@@ -1,14 +1,14 @@
-"""GTSAM noise models: Gaussian from a covariance, robust kernels by name."""
+"""GTSAM noise models: Gaussian from a covariance, robust kernels by name
+(the names and widths of ``cvgraph_pf.kernels``, whose losses match these)."""
 
 from __future__ import annotations
 
 import gtsam
 import numpy as np
 
-from ..errors import CvgraphError
+from cvgraph_pf.kernels import check_kernel, kernel_width
 
-# Default kernel widths in whitened units (σ): the usual 95 %-efficiency choices.
-KERNELS = {"huber": 1.345, "cauchy": 2.385, "gm": 1.0, "dcs": 1.0}
+from ..errors import CvgraphError
 
 
 def gaussian(cov: np.ndarray) -> gtsam.noiseModel.Base:
@@ -23,13 +23,11 @@ def gaussian(cov: np.ndarray) -> gtsam.noiseModel.Base:
 
 def robust(base: gtsam.noiseModel.Base, kernel: str | None, width: float | None = None):
     """``base`` under a robust ``kernel`` (huber, cauchy, gm, dcs), or as is."""
-    if kernel is None or kernel == "none":
+    kernel = check_kernel(kernel, "graph.kernel")
+    if kernel is None:
         return base
-    if kernel not in KERNELS:
-        raise CvgraphError(
-            f"graph.kernel: '{kernel}' is not one of none, {', '.join(KERNELS)}"
-        )
-    k = KERNELS[kernel] if width is None else float(width)
     m = gtsam.noiseModel.mEstimator
     est = {"huber": m.Huber, "cauchy": m.Cauchy, "gm": m.GemanMcClure, "dcs": m.DCS}
-    return gtsam.noiseModel.Robust.Create(est[kernel].Create(k), base)
+    return gtsam.noiseModel.Robust.Create(
+        est[kernel].Create(kernel_width(kernel, width)), base
+    )

@@ -19,7 +19,9 @@ from .. import __version__
 from ..data.registry import resolve
 from ..errors import CvgraphError
 from ..io import atomic_dir, write_json
-from .files import write_errors_csv, write_metrics_csv, write_tum
+from .files import trajectory_file, write_errors_csv, write_metrics_csv, write_tum
+from .methods import canonical
+from .methods import check as check_methods
 from .metrics import TrackMetrics, step_errors, track_metrics
 from .scenario import evaluate, realisations, step_interval
 
@@ -85,6 +87,7 @@ def run_comparison(
         raise CvgraphError(f"--runs: must be ≥ 1, got {runs}")
     if start not in ("known", "unknown"):
         raise CvgraphError(f"--start: known or unknown, got {start!r}")
+    check_methods(methods, cfg)
     resolved = resolve(dataset, cfg)
     if resolved.source == "kitti_imu":
         raise CvgraphError(
@@ -115,6 +118,16 @@ def run_comparison(
     return result
 
 
+def _spec(method: str, cfg) -> str:
+    """What a method label is: ``estimator:model``, ``dr`` or ``custom``."""
+    if method in cfg.compare.custom:
+        return "custom"
+    try:
+        return canonical(method)
+    except CvgraphError:
+        return "custom"  # registered from Python
+
+
 def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> dict:
     from ..evidence.report import evidence_report, split_inputs
 
@@ -134,7 +147,7 @@ def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> di
         truth, yaw, t = seq.xy, seq.yaw, seq.t
         runs_ = realisations(seq, evidence, amap, cfg, runs, start)
         step_s = step_interval(seq)
-        write_tum(tmp / "trajectories" / f"{split}_ground_truth.tum", t, truth, yaw)
+        write_tum(tmp / "trajectories" / trajectory_file(split, ""), t, truth, yaw)
         for method in methods:
             per_run = []
             for run in runs_:
@@ -147,7 +160,7 @@ def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> di
                     {"split": split, "method": method, "run": run.index, **m}
                 )
                 write_tum(
-                    tmp / "trajectories" / f"{split}_{method}_run{run.index}.tum",
+                    tmp / "trajectories" / trajectory_file(split, method, run.index),
                     t,
                     track.mean,
                 )
@@ -182,6 +195,7 @@ def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> di
         "config": dataclasses.asdict(cfg),
         "splits": list(resolved.splits),
         "methods": list(methods),
+        "method_specs": {m: _spec(m, cfg) for m in methods},
         "start": start,
         "evidence": quality,
         "metrics": records,

@@ -26,6 +26,14 @@ ERROR_COLUMNS = [
 ]
 
 
+def trajectory_file(split: str, method: str, run: int | None = None) -> str:
+    """The TUM file name of a method's track (``:`` of ``estimator:model``
+    becomes ``-``, which every file system takes); run None: the ground truth."""
+    if run is None:
+        return f"{split}_ground_truth.tum"
+    return f"{split}_{method.replace(':', '-')}_run{run}.tum"
+
+
 def write_tum(path: Path, t: np.ndarray, xy: np.ndarray, yaw: np.ndarray | None = None):
     """``timestamp tx ty tz qx qy qz qw`` per line (z = 0; heading as a yaw
     quaternion when known, else identity)."""

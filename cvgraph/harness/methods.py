@@ -1,5 +1,7 @@
-"""Estimators by name, built from the config; user estimators can be added from
-Python (``register``) or from config (``compare.custom: {name: module:callable}``)."""
+"""Methods by name: an estimator and a measurement model, ``estimator:model``
+(``pf:capf``, ``isam2:fix``, …), or ``dr``; today's short names are aliases.
+User estimators can be added from Python (``register``) or from config
+(``compare.custom: {name: module:callable}``)."""
 
 from __future__ import annotations
 
@@ -16,6 +18,24 @@ from ..graph import FactorGraphLocalizer
 Factory = Callable[..., object]  # (cfg, aerial_map, rng) -> Estimator
 # Every entry is called as (cfg, aerial_map, rng, step_s).
 _REGISTRY: dict[str, Factory] = {}
+
+# The measurement models both estimator families use, from the config.
+MODELS: dict[str, Callable] = {
+    "ppf": lambda cfg: pf.PPF.from_config(cfg.ppf),
+    "capf": lambda cfg: pf.CAPF.from_config(cfg.capf),
+    "fix": lambda cfg: pf.RobustFix.from_config(cfg.graph, cfg.ppf),
+}
+# Estimator names and the graph mode each one is.
+GRAPH_MODES = {"isam2": "isam2", "fixed-lag": "fixed_lag", "smoother": "smoother"}
+ESTIMATORS = ("pf", *GRAPH_MODES)
+ALIASES = {
+    "ppf": "pf:ppf",
+    "capf": "pf:capf",
+    "fg-isam2": "isam2:fix",
+    "fg-fixed-lag": "fixed-lag:fix",
+    "fg-smoother": "smoother:fix",
+}
+_LEGACY = {v: k for k, v in ALIASES.items()}
 
 
 def register(name: str, factory: Factory, timed: bool = False) -> None:
@@ -43,47 +63,86 @@ class DeadReckoning:
         return pf.Belief(self.mean, self.cov)
 
 
-def _filter(likelihood: Callable) -> Factory:
-    def make(cfg, amap, rng):
-        return pf.ParticleFilter.from_config(cfg.filter, amap, likelihood(cfg), rng)
+def canonical(name: str) -> str:
+    """``name`` as ``estimator:model`` (``dr`` as is); an unknown estimator or
+    model is an error naming the known ones."""
+    name = ALIASES.get(name, name)
+    if name == "dr":
+        return name
+    estimator, sep, model = name.partition(":")
+    if not sep or estimator not in ESTIMATORS or model not in MODELS:
+        raise CvgraphError(
+            f"compare.methods: unknown method '{name}' (known: dr, "
+            f"ESTIMATOR:MODEL with ESTIMATOR one of {', '.join(ESTIMATORS)} and "
+            f"MODEL one of {', '.join(MODELS)}; aliases {', '.join(ALIASES)}; "
+            "and compare.custom)"
+        )
+    return name
 
-    return make
+
+def factorial() -> list[str]:
+    """Every estimator with every model, and dead reckoning: the full grid."""
+    return ["dr", *(f"{e}:{m}" for e in ESTIMATORS for m in MODELS)]
 
 
-def _graph(mode: str) -> Factory:
-    def make(cfg, amap, rng, step_s: float):
-        return FactorGraphLocalizer.from_config(cfg.graph, mode, step_s, cfg.ppf)
+def seed_name(name: str) -> str:
+    """The name a method's own randomness is seeded from: an alias and its
+    ``estimator:model`` share one (the alias, as before the names existed)."""
+    if name in _REGISTRY or name in ALIASES:
+        return name
+    return _LEGACY.get(name, name)
 
-    return make
+
+def _standard(name: str, cfg, amap, rng, step_s: float):
+    spec = canonical(name)
+    if spec == "dr":
+        return DeadReckoning()
+    estimator, _, model_name = spec.partition(":")
+    model = MODELS[model_name](cfg)
+    if estimator == "pf":
+        return pf.ParticleFilter.from_config(cfg.filter, amap, model, rng)
+    return FactorGraphLocalizer.from_config(
+        cfg.graph, GRAPH_MODES[estimator], step_s, cfg.ppf, model, amap
+    )
 
 
-register("dr", lambda cfg, amap, rng: DeadReckoning())
-register("capf", _filter(lambda cfg: pf.CAPF.from_config(cfg.capf)))
-register("ppf", _filter(lambda cfg: pf.PPF.from_config(cfg.ppf)))
-register("fg-isam2", _graph("isam2"), timed=True)
-register("fg-fixed-lag", _graph("fixed_lag"), timed=True)
-register("fg-smoother", _graph("smoother"), timed=True)
-SMOOTHED = {"fg-smoother"}
+def _load_custom(name: str, cfg) -> bool:
+    if name in _REGISTRY:
+        return True
+    if name not in cfg.compare.custom:
+        return False
+    target = cfg.compare.custom[name]
+    module, _, attr = target.partition(":")
+    try:
+        register(name, getattr(importlib.import_module(module), attr))
+    except (ImportError, AttributeError, ValueError) as exc:
+        raise CvgraphError(
+            f"compare.custom.{name}: cannot load '{target}' ({exc})"
+        ) from None
+    return True
 
 
 def build(name: str, cfg, amap, rng, step_s: float):
     """The estimator ``name`` for this config and aerial map, on a drive whose
     steps are ``step_s`` seconds apart."""
-    if name not in _REGISTRY and name in cfg.compare.custom:
-        target = cfg.compare.custom[name]
-        module, _, attr = target.partition(":")
-        try:
-            register(name, getattr(importlib.import_module(module), attr))
-        except (ImportError, AttributeError, ValueError) as exc:
-            raise CvgraphError(
-                f"compare.custom.{name}: cannot load '{target}' ({exc})"
-            ) from None
-    if name not in _REGISTRY:
-        known = ", ".join([*_REGISTRY, *cfg.compare.custom])
-        raise CvgraphError(f"compare.methods: unknown method '{name}' (known: {known})")
-    return _REGISTRY[name](cfg, amap, rng, step_s)
+    if _load_custom(name, cfg):
+        return _REGISTRY[name](cfg, amap, rng, step_s)
+    return _standard(name, cfg, amap, rng, step_s)
+
+
+def check(names: list[str], cfg) -> list[str]:
+    """The names, each a registered, custom or ``estimator:model`` method."""
+    for name in names:
+        if name not in _REGISTRY and name not in cfg.compare.custom:
+            canonical(name)
+    return list(names)
 
 
 def smoothed(name: str) -> bool:
     """Whether the method's answer is its ``track()`` at the end."""
-    return name in SMOOTHED
+    if name in _REGISTRY:
+        return False
+    try:
+        return canonical(name).startswith("smoother:")
+    except CvgraphError:
+        return False

@@ -35,11 +35,10 @@ class TrackMetrics:
     # Per step, which autocorrelated errors along a drive do not invalidate:
     # the share of steps whose NEES is within the χ²₂ 95 % point (a
     # consistent estimator has about 0.95), and the median NEES (about 1.39).
+    # (No χ² bounds on the mean NEES: they assume independent steps, and the
+    # errors along a drive are strongly autocorrelated.)
     nees_within_95: float
     median_nees: float
-    # Two-sided 95 % χ² bounds of the mean NEES over n_steps independent steps.
-    nees_low: float = field(metadata=_PER_DRIVE)
-    nees_high: float = field(metadata=_PER_DRIVE)
     within_5m: float
     within_10m: float
     within_25m: float
@@ -102,8 +101,9 @@ def track_metrics(
     step_s: np.ndarray | None = None,
 ) -> TrackMetrics:
     """L2 error statistics, X/Y and lateral/longitudinal errors, the share of
-    steps inside ±3σ per axis, the average NEES with its two-sided 95 % χ²
-    bounds, the share within each of RECALL_RADII, the median time per step."""
+    steps inside ±3σ per axis, the NEES (mean, median, share of steps within
+    the χ²₂ 95 % point), the share within each of RECALL_RADII, the median
+    time per step."""
     e = step_errors(truth, mean, yaw)
     dist = e["error"]
     sigma = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
@@ -129,8 +129,6 @@ def track_metrics(
         nees=float(nees.mean()),
         nees_within_95=float((nees <= NEES_95).mean()),
         median_nees=float(np.median(nees)),
-        nees_low=float(chi2.ppf(0.025, 2 * n) / n),
-        nees_high=float(chi2.ppf(0.975, 2 * n) / n),
         step_ms=None if step_s is None else float(np.median(step_s) * 1e3),
         **within,
     )

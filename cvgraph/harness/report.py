@@ -18,6 +18,40 @@ def compare_json(result: dict, wall: float, start: str) -> dict:
     }
 
 
+def factorial_table(result: dict, key: str = "mean_error") -> list[str]:
+    """Estimators as rows, measurement models as columns, one cell per split
+    (``key`` averaged over the runs); empty when the comparison holds fewer
+    than two estimators or two models."""
+    specs = result.get("method_specs", {})
+    cells = {}
+    for label, spec in specs.items():
+        estimator, sep, model = spec.partition(":")
+        if sep:
+            cells.setdefault((estimator, model), label)
+    estimators = list(dict.fromkeys(e for e, _ in cells))
+    models = list(dict.fromkeys(m for _, m in cells))
+    if len(estimators) < 2 or len(models) < 2:
+        return []
+    by = {(r["method"], r["split"]): r for r in result["metrics"]}
+    splits = result["splits"]
+    lines = [
+        f"Estimator × measurement model: {key}, m ({' / '.join(splits)})",
+        "| estimator | " + " | ".join(models) + " |",
+        "|---|" + "---:|" * len(models),
+    ]
+    for e in estimators:
+        row = []
+        for m in models:
+            label = cells.get((e, m))
+            row.append(
+                "—"
+                if label is None
+                else " / ".join(f"{by[(label, s)][key]:.2f}" for s in splits)
+            )
+        lines.append(f"| {e} | " + " | ".join(row) + " |")
+    return lines
+
+
 def compare_tables(result: dict, wall: float) -> str:
     """The printed tables of ``cvgraph compare``: error, evidence, consistency."""
     lines: list[str] = []
@@ -38,6 +72,9 @@ def compare_tables(result: dict, wall: float) -> str:
         ]
         add(f"| {m} | " + " | ".join(cells) + " |")
     add("")
+    grid = factorial_table(result)
+    if grid:
+        lines.extend([*grid, ""])
     add(f"Evidence (evidence.database = {result['dataset']['database']})")
     add(
         "| split | database | recall@1 % / 10 % | fix within 10 / 25 / 50 m "
@@ -56,19 +93,18 @@ def compare_tables(result: dict, wall: float) -> str:
     add("")
     add("Consistency and speed")
     add(
-        "| method | split | inside ±3σ x / y | NEES (95 % bounds) "
-        "| within 5 / 10 / 25 m | ms/step |"
+        "| method | split | inside ±3σ x / y | NEES ≤ 5.99 (share of steps) "
+        "| median NEES | within 5 / 10 / 25 m | ms/step |"
     )
-    add("|---|---|---:|---:|---:|---:|")
+    add("|---|---|---:|---:|---:|---:|---:|")
     for m in result["methods"]:
         for s in splits:
             r = by[(m, s)]
-            lo, hi = r["nees_low"], r["nees_high"]
             band = f"{r['within_3sigma_x']:.3f} / {r['within_3sigma_y']:.3f}"
             near = (
                 f"{r['within_5m']:.2f} / {r['within_10m']:.2f} / {r['within_25m']:.2f}"
             )
-            nees = f"{r['nees']:.3g} ({lo:.2f}–{hi:.2f})"
+            nees = f"{r['nees_within_95']:.3f} | {r['median_nees']:.3g}"
             add(f"| {m} | {s} | {band} | {nees} | {near} | {r['step_ms']:.2f} |")
     add("")
     add(f"results: {result['out']}  ({wall:.0f} s)")

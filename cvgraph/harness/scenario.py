@@ -55,7 +55,8 @@ def evaluate(
 ) -> Track:
     """One method on one run of a drive whose steps are ``step_s`` apart; its
     own randomness seeded from (seed, run, method)."""
-    rng = np.random.default_rng([cfg.seed, run.index, zlib.crc32(method.encode())])
+    seed = zlib.crc32(registry.seed_name(method).encode())
+    rng = np.random.default_rng([cfg.seed, run.index, seed])
     est = registry.build(method, cfg, amap, rng, step_s)
     track = run_estimator(est, run, evidence, smoothed=registry.smoothed(method))
     if not np.isfinite(track.mean).all():

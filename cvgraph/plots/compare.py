@@ -14,21 +14,22 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..errors import CvgraphError
-from ..harness.files import read_errors_csv, read_tum
+from ..harness.files import read_errors_csv, read_tum, trajectory_file
+from ..harness.methods import ALIASES
 from . import save_figure
 
 COLOURS = {
     "dr": "0.55",
-    "ppf": "tab:orange",
-    "capf": "tab:blue",
-    "fg-isam2": "tab:green",
-    "fg-fixed-lag": "tab:olive",
-    "fg-smoother": "tab:red",
+    "pf:ppf": "tab:orange",
+    "pf:capf": "tab:blue",
+    "isam2:fix": "tab:green",
+    "fixed-lag:fix": "tab:olive",
+    "smoother:fix": "tab:red",
 }
 
 
 def _colour(method: str, i: int) -> str:
-    return COLOURS.get(method, f"C{i % 10}")
+    return COLOURS.get(ALIASES.get(method, method), f"C{i % 10}")
 
 
 def trajectories(folder: Path, info: dict, split: str) -> list[Path]:
@@ -48,10 +49,10 @@ def trajectories(folder: Path, info: dict, split: str) -> list[Path]:
             ),
             alpha=0.55,
         )
-    _, gt = read_tum(folder / "trajectories" / f"{split}_ground_truth.tum")
+    _, gt = read_tum(folder / "trajectories" / trajectory_file(split, ""))
     ax.plot(gt[:, 0], gt[:, 1], "k-", lw=2.2, label="ground truth")
     for i, m in enumerate(info["methods"]):
-        _, xy = read_tum(folder / "trajectories" / f"{split}_{m}_run0.tum")
+        _, xy = read_tum(folder / "trajectories" / trajectory_file(split, m, 0))
         style = "--" if m == "dr" else "-"
         ax.plot(xy[:, 0], xy[:, 1], style, lw=1.1, color=_colour(m, i), label=m)
     pad = 60

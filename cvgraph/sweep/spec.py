@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ..config import load_config
 from ..errors import CvgraphError
+from ..harness import methods
 from ..io import read_yaml
 
 KNOWN = {"name", "base", "runs", "grids", "splits", "threads"}
@@ -62,12 +63,31 @@ def task_config(sets: list[str], threads: int):
 
 def _check_overrides(path: Path, items: dict) -> None:
     for key, value in items.items():
-        if key == "method":
+        if key in _METHOD_AXES:
             continue
         try:
             load_config(None, [f"{key}={json.dumps(value)}"])
         except CvgraphError as exc:
             raise CvgraphError(f"{path}: {exc}") from None
+
+
+_METHOD_AXES = ("method", "estimator", "model")
+
+
+def _method(path: Path, i: int, point: dict, base: dict) -> str:
+    """The cell's method: ``method``, or ``estimator:model`` from those two
+    axes; checked against the known methods (and the base's custom ones)."""
+    if "method" in point:
+        name = str(point.pop("method"))
+    else:
+        name = f"{point.pop('estimator')}:{point.pop('model')}"
+    custom = base.get("compare.custom") or {}
+    try:
+        if name not in custom:
+            methods.check([name], load_config(None, []))
+    except CvgraphError as exc:
+        raise CvgraphError(f"{path}: grids[{i}]: {exc}") from None
+    return name
 
 
 def load_sweep(path: str | Path) -> Sweep:
@@ -88,15 +108,22 @@ def load_sweep(path: str | Path) -> Sweep:
     _check_overrides(p, base)
     cells: dict[str, Cell] = {}
     for i, grid in enumerate(grids):
-        if not isinstance(grid, dict) or "method" not in grid:
+        if not isinstance(grid, dict) or not (
+            "method" in grid or {"estimator", "model"} <= set(grid)
+        ):
             raise CvgraphError(
-                f"{p}: grids[{i}] must be a mapping with a 'method' list"
+                f"{p}: grids[{i}] must be a mapping with a 'method' list, or "
+                "'estimator' and 'model' lists"
+            )
+        if "method" in grid and ({"estimator", "model"} & set(grid)):
+            raise CvgraphError(
+                f"{p}: grids[{i}]: give 'method', or 'estimator' and 'model', not both"
             )
         axes = {k: v if isinstance(v, list) else [v] for k, v in grid.items()}
         for values in itertools.product(*axes.values()):
             point = dict(zip(axes, values, strict=True))
             _check_overrides(p, point)
-            method = point.pop("method")
+            method = _method(p, i, point, base)
             merged = {**base, **point}
             cell = Cell(tuple(sorted(merged.items())), str(method), frozenset(point))
             if cell.key() in cells:  # the same cell from another grid

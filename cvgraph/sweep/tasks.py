@@ -20,7 +20,9 @@ from ..io import build_once, write_json
 DESCRIPTOR_PREFIXES = ("dataset.", "synthcity.", "train.")
 # Bumped when a result's meaning changes for the same settings and weights
 # (2: the test drive against the test split's aerial images, fix accuracy).
-RESULT_FORMAT = 3  # 3: per-step NEES consistency (nees_within_95, median_nees)
+# 3: per-step NEES consistency (nees_within_95, median_nees); 4: no NEES
+# bounds, methods as estimator:model
+RESULT_FORMAT = 4
 
 
 def descriptor_sets(sets: list[str]) -> list[str]:

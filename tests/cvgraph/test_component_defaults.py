@@ -50,5 +50,5 @@ def test_the_graph_shares_the_ppfs_fix_and_reads_its_own_settings():
     model = FixModel.from_config(cfg.graph, cfg.ppf)
     assert (model.k, model.bandwidth, model.floor_sigma) == (12, 15.0, 2.0)
     loc = FactorGraphLocalizer.from_config(cfg.graph, "fixed_lag", 0.1, cfg.ppf)
-    assert loc.kernel is None and loc.lag_s == 4.0 and loc.dt == 0.1
-    assert loc.fixes == model
+    assert loc.model.kernel is None and loc.lag_s == 4.0 and loc.dt == 0.1
+    assert loc.model.fixes == model

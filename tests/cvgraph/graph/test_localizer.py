@@ -56,7 +56,7 @@ def _run(loc, truth, fixes, motion_sigma=1e-3):
 @pytest.mark.parametrize("mode", MODES)
 def test_a_noise_free_chain_returns_the_ground_truth(mode):
     truth = _chain()
-    loc = FactorGraphLocalizer(mode, kernel=None)
+    loc = FactorGraphLocalizer(mode, pf.RobustFix(kernel=None))
     beliefs = _run(loc, truth, [FixedFix(p) for p in truth])
     if mode == "smoother":
         beliefs = loc.track()
@@ -71,7 +71,7 @@ def test_a_robust_kernel_shrugs_off_an_outlier_fix():
     model = FixModel(floor_sigma=2.0, correlation_steps=1.0)
     moved = {}
     for kernel in ("gm", "cauchy", "dcs", "huber", None):
-        loc = FactorGraphLocalizer("isam2", model, kernel=kernel)
+        loc = FactorGraphLocalizer("isam2", pf.RobustFix(model, kernel))
         beliefs = _run(loc, truth, fixes, motion_sigma=0.5)
         moved[kernel] = np.linalg.norm(beliefs[20].mean - truth[20])
     # Redescending kernels barely move; Huber less than least squares; L2 a lot.
@@ -105,9 +105,8 @@ def test_gnc_smoother_rejects_outliers_and_reports_them():
     fixes = [FixedFix(p) for p in truth]
     for t in (10, 25):
         fixes[t] = FixedFix(truth[t] + [60.0, -40.0])
-    loc = FactorGraphLocalizer(
-        "smoother", FixModel(floor_sigma=1.0, correlation_steps=1.0), gnc=True
-    )
+    model = pf.RobustFix(FixModel(floor_sigma=1.0, correlation_steps=1.0))
+    loc = FactorGraphLocalizer("smoother", model, gnc=True)
     _run(loc, truth, fixes, motion_sigma=0.5)
     track = loc.track()
     assert loc.n_outliers == 2
@@ -130,15 +129,17 @@ def test_fix_covariance_model():
 def test_bad_use_is_a_clear_error():
     with pytest.raises(CvgraphError, match=r"graph\.mode"):
         FactorGraphLocalizer("ekf")
-    with pytest.raises(CvgraphError, match=r"graph\.kernel"):
-        FactorGraphLocalizer(kernel="tukeyish")
+    with pytest.raises(CvgraphError, match=r"RobustFix kernel"):
+        FactorGraphLocalizer(model=pf.RobustFix(kernel="tukeyish"))
+    with pytest.raises(CvgraphError, match=r"no priors"):
+        FactorGraphLocalizer(model=object())
     loc = FactorGraphLocalizer()
     with pytest.raises(CvgraphError, match="call start"):
         loc.step(None, None)
     with pytest.raises(CvgraphError, match="positive definite"):
         loc.start(pf.Gaussian([0.0, 0.0], np.zeros((2, 2))))
     loc.start(pf.Gaussian.isotropic([0.0, 0.0], 1.0))
-    with pytest.raises(CvgraphError, match="non-finite fix"):
+    with pytest.raises(CvgraphError, match="fix is not finite"):
         loc.step(None, FixedFix([np.nan, 0.0]))
     with pytest.raises(CvgraphError, match="expected a Motion"):
         loc.step(np.ones(2), None)
@@ -167,7 +168,7 @@ def _pose_motions(truth, sigma=1e-3, yaw_sigma=1e-3, cov=None):
 @pytest.mark.parametrize("mode", MODES)
 def test_pose2_odometry_on_a_noise_free_chain_returns_the_truth(mode):
     truth = _chain(25)
-    loc = FactorGraphLocalizer(mode, kernel=None, odometry="pose2")
+    loc = FactorGraphLocalizer(mode, pf.RobustFix(kernel=None), odometry="pose2")
     loc.start(pf.Gaussian.isotropic(truth[0], 1e-3))
     beliefs = [loc.step(None, FixedFix(truth[0]))]
     for t, m in enumerate(_pose_motions(truth), start=1):

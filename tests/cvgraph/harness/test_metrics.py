@@ -18,8 +18,8 @@ def test_metrics_on_a_hand_made_track():
     # |ex| ≤ 3σx at every step but the third (3 ≤ 3 holds: inside); y fails there.
     assert m.within_3sigma_x == 1.0 and m.within_3sigma_y == 0.75
     assert m.nees == pytest.approx((1 + 1 + 25 + 0) / 4, rel=1e-4)
-    lo, hi = m.nees_low, m.nees_high
-    assert lo < 2 < hi
+    # NEES per step 1, 1, 25, 0: three within 5.99, median 1.
+    assert m.nees_within_95 == 0.75 and m.median_nees == pytest.approx(1.0, rel=1e-4)
 
 
 def test_a_collapsed_wrong_estimate_has_a_huge_nees_not_nan():

@@ -61,7 +61,13 @@ def test_a_serial_sweep_writes_a_tidy_table(tmp_path, monkeypatch):
             for p in result["per_run"]
             if p["split"] == r["split"] and p["run"] == int(r["run"])
         )
-        for key in ("mean_error", "within_3sigma_x", "nees", "nees_low", "within_25m"):
+        for key in (
+            "mean_error",
+            "within_3sigma_x",
+            "nees",
+            "nees_within_95",
+            "within_25m",
+        ):
             assert float(r[key]) == pytest.approx(want[key], rel=1e-12), key
         ev = result["evidence"][r["split"]]
         assert float(r["recall_top1pct"]) == pytest.approx(ev["recall_top1pct"])
@@ -72,15 +78,19 @@ def test_a_serial_sweep_writes_a_tidy_table(tmp_path, monkeypatch):
 
 def test_a_failing_cell_does_not_stop_the_others(tmp_path):
     bad = tmp_path / "bad.yaml"
+    text = SMOKE.read_text().replace("method: [capf, fg-isam2]", "method: [capf, boom]")
+    # A custom method whose module does not exist fails when its cell runs.
     bad.write_text(
-        SMOKE.read_text().replace("method: [capf, fg-isam2]", "method: [capf, ekf]")
+        text.replace(
+            "base:\n", "base:\n  compare.custom: {boom: 'no_such_module:make'}\n"
+        )
     )
     out = run_sweep(
         load_sweep(bad), tmp_path / "store", scheduler="serial", progress=False
     )
     assert (
         len(out["failures"]) == 2 * 2
-        and "unknown method 'ekf'" in out["failures"][0]["error"]
+        and "cannot load 'no_such_module:make'" in out["failures"][0]["error"]
     )
     assert out["rows"] == 2 * 2 * 2  # the capf cells finished
 
@@ -90,6 +100,13 @@ def test_bad_sweep_files_are_named(tmp_path):
     f.write_text("base: {}\ngrids:\n  - {dataset.altitud: [50], method: [capf]}\n")
     with pytest.raises(CvgraphError, match=r"s\.yaml.*unknown key 'dataset\.altitud'"):
         load_sweep(f)
+    f.write_text("base: {}\ngrids:\n  - {method: [capf, ekf]}\n")
+    with pytest.raises(
+        CvgraphError, match=r"s\.yaml: grids\[0\].*unknown method 'ekf'"
+    ):
+        load_sweep(f)
+    f.write_text("base: {}\ngrids:\n  - {estimator: [pf, isam2], model: [capf]}\n")
+    assert [c.method for c in load_sweep(f).cells] == ["pf:capf", "isam2:capf"]
     f.write_text("grids: []\n")
     with pytest.raises(CvgraphError, match="needs 'base'"):
         load_sweep(f)

@@ -1,0 +1,98 @@
+"""What a measurement model gives a factor graph: position priors.
+
+A particle filter asks a measurement model for the log-likelihood of each
+particle; a factor graph asks the same model for ``Priors``: Gaussian position
+measurements, each optionally under a robust kernel. A model whose likelihood
+is no Gaussian (compare-all) answers with the Gaussian *site* that moment
+matching gives: the prediction times the likelihood, evaluated on a grid,
+fitted by a Gaussian, divided by the prediction.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import CvgraphError
+from .fixes import Fix
+from .state import Gaussian
+
+
+@dataclass(frozen=True, eq=False)
+class PositionPrior:
+    """A position measurement ``mean (2,)`` with covariance ``cov (2, 2)`` (m²),
+    under the robust ``kernel`` (None: Gaussian) of ``kernel_width``."""
+
+    mean: np.ndarray
+    cov: np.ndarray
+    kernel: str | None = None
+    kernel_width: float | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Priors:
+    """A model's answer to a factor graph for one step: its ``priors`` (empty
+    when the evidence says nothing, with ``reason``), and the fix used."""
+
+    priors: tuple[PositionPrior, ...] = ()
+    fix: Fix | None = None
+    reason: str | None = None
+
+
+def _grid(n: int, span: float) -> np.ndarray:
+    u = np.linspace(-span, span, n)
+    return np.stack(np.meshgrid(u, u, indexing="ij"), axis=-1).reshape(-1, 2)
+
+
+def _moments(points: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    w = w / w.sum()
+    mean = w @ points
+    d = points - mean
+    return mean, (d * w[:, None]).T @ d
+
+
+def site_from_likelihood(
+    log_likelihood: Callable[[np.ndarray], np.ndarray | None],
+    predicted: Gaussian,
+    n: int = 15,
+    span: float = 3.0,
+    min_gain: float = 1e-3,
+) -> PositionPrior | None:
+    """The Gaussian measurement that, multiplied into ``predicted``, gives the
+    Gaussian fitted to ``predicted × likelihood``.
+
+    The product is evaluated on an ``n × n`` grid over ±``span`` σ of the
+    prediction; the prediction's own moments are taken on the same grid, so the
+    grid's truncation cancels. A direction in which the likelihood adds less
+    than ``min_gain`` of the prediction's information (or removes some) gets
+    that floor of information and no pull. None when the likelihood says
+    nothing (None, or flat within the grid).
+    """
+    mu, cov = np.asarray(predicted.mean), np.asarray(predicted.cov)
+    w_eig, v = np.linalg.eigh(cov)
+    if w_eig[0] <= 0:
+        raise CvgraphError("site_from_likelihood: the prediction is degenerate")
+    u = _grid(n, span)
+    points = mu + u @ (v * np.sqrt(w_eig)).T
+    log_prior = -0.5 * (u * u).sum(axis=1)
+    ll = log_likelihood(points)
+    if ll is None:
+        return None
+    ll = np.asarray(ll, dtype=np.float64)
+    if not (ll < np.inf).all() or not np.isfinite(ll.max()):
+        return None
+    mu0, cov0 = _moments(points, np.exp(log_prior - log_prior.max()))
+    log_post = log_prior + ll
+    mu1, cov1 = _moments(points, np.exp(log_post - log_post.max()))
+    info0, info1 = np.linalg.inv(cov0), np.linalg.inv(cov1)
+    lam, vec = np.linalg.eigh(info1 - info0)
+    floor = min_gain * np.linalg.eigvalsh(info0)[-1]
+    kept = lam > floor
+    if not kept.any():
+        return None
+    lam = np.where(kept, lam, floor)
+    pull = vec.T @ (info1 @ (mu1 - mu0))  # site info × (site mean − μ0)
+    offset = vec @ np.where(kept, pull / lam, 0.0)
+    return PositionPrior(mu0 + offset, (vec / lam) @ vec.T)

@@ -1,0 +1,54 @@
+"""Methods named estimator:model, with today's names as aliases."""
+
+import numpy as np
+import pytest
+
+import cvgraph_pf as pf
+from cvgraph.config import load_config
+from cvgraph.errors import CvgraphError
+from cvgraph.graph import FactorGraphLocalizer
+from cvgraph.harness import methods
+
+
+def test_the_factorial_is_every_estimator_with_every_model():
+    names = methods.factorial()
+    assert names[0] == "dr" and len(names) == 1 + 4 * 3
+    assert {"pf:ppf", "pf:capf", "pf:fix", "isam2:capf", "smoother:fix"} <= set(names)
+    assert "fixed-lag:ppf" in names
+
+
+@pytest.mark.parametrize(
+    ("alias", "spec"),
+    [
+        ("ppf", "pf:ppf"),
+        ("capf", "pf:capf"),
+        ("fg-isam2", "isam2:fix"),
+        ("fg-fixed-lag", "fixed-lag:fix"),
+        ("fg-smoother", "smoother:fix"),
+        ("dr", "dr"),
+    ],
+)
+def test_todays_names_are_aliases_sharing_their_randomness(alias, spec):
+    assert methods.canonical(alias) == spec
+    assert methods.seed_name(spec) == methods.seed_name(alias) == alias
+
+
+def test_methods_are_built_from_their_two_halves():
+    cfg = load_config(None, ["graph.kernel=cauchy", "capf.max_reach=30"])
+    amap = pf.AerialMap([[0.0, 0.0], [5.0, 0.0]], np.eye(2))
+    rng = np.random.default_rng(0)
+    flt = methods.build("pf:fix", cfg, amap, rng, 0.2)
+    assert isinstance(flt, pf.ParticleFilter)
+    assert (
+        isinstance(flt.likelihood, pf.RobustFix) and flt.likelihood.kernel == "cauchy"
+    )
+    graph = methods.build("fixed-lag:capf", cfg, amap, rng, 0.2)
+    assert isinstance(graph, FactorGraphLocalizer) and graph.mode == "fixed_lag"
+    assert graph.model.max_reach == 30.0 and graph.aerial_map is amap
+    assert methods.smoothed("smoother:ppf") and not methods.smoothed("isam2:ppf")
+
+
+@pytest.mark.parametrize("bad", ["ekf", "pf:gps", "ekf:capf", "pf"])
+def test_an_unknown_method_names_what_is_known(bad):
+    with pytest.raises(CvgraphError, match=r"unknown method.*ESTIMATOR:MODEL"):
+        methods.canonical(bad)

@@ -1,0 +1,173 @@
+"""The measurement models both estimator families use: robust losses, the
+robust fix likelihood, and each model's priors for a factor graph."""
+
+import numpy as np
+import pytest
+
+from cvgraph_pf import (
+    CAPF,
+    PPF,
+    AerialMap,
+    CvgraphError,
+    DescriptorEvidence,
+    Fix,
+    FixModel,
+    Gaussian,
+    ParticleFilter,
+    RobustFix,
+    robust_loss,
+    site_from_likelihood,
+)
+
+
+class OneFix:
+    """Evidence whose only answer is one given fix."""
+
+    valid = True
+
+    def __init__(self, mean, support=4, cov=((100.0, 0.0), (0.0, 16.0))):
+        self.fix = Fix(
+            np.asarray(mean, float),
+            np.asarray(cov, float),
+            support,
+            np.arange(support),
+            np.asarray(mean, float),
+            20,
+        )
+
+    def fixes(self, k, bandwidth):
+        return (self.fix,)
+
+    def distances(self, indices):  # the fix models never ask
+        raise AssertionError("distances asked of a fix-only evidence")
+
+    def top_k(self, k):
+        raise AssertionError("top_k asked of a fix-only evidence")
+
+
+# Covariance of OneFix's fix under this model, by hand: spread diag(100, 16)
+# over 4 members is diag(25, 4), plus the floor 2² per axis: diag(29, 8).
+HAND = FixModel(
+    pairing_sigma=3.0, floor_sigma=2.0, spread_weight=1.0, correlation_steps=1.0
+)
+HAND_COV = np.diag([29.0, 8.0])
+
+
+@pytest.mark.parametrize(
+    ("kernel", "e", "want"),
+    [
+        (None, 2.0, 2.0),  # e²/2
+        ("gm", 1.0, 0.25),  # c²e²/(2(c²+e²)), c = 1
+        ("gm", 3.0, 9.0 / 20.0),
+        ("huber", 1.0, 0.5),  # quadratic inside c = 1.345
+        ("huber", 2.0, 1.345 * (2.0 - 1.345 / 2)),  # linear outside
+        ("cauchy", 2.385, 0.5 * 2.385**2 * np.log(2.0)),
+        ("dcs", 0.5, 0.125),  # quadratic up to e² = c = 1
+        ("dcs", 2.0, (3 * 4.0 - 1.0) / (2 * 5.0)),
+    ],
+)
+def test_robust_losses_by_hand(kernel, e, want):
+    assert robust_loss(np.array([e * e]), kernel)[0] == pytest.approx(want, rel=1e-12)
+
+
+def test_an_unknown_kernel_is_named():
+    with pytest.raises(CvgraphError, match="'tukey' is not one of none, huber"):
+        robust_loss(np.ones(1), "tukey")
+
+
+def test_robust_fix_weights_are_minus_the_kernels_loss():
+    model = RobustFix(HAND, "gm")
+    at = np.array([10.0, -5.0])
+    particles = at + np.array(
+        [[0.0, 0.0], [np.sqrt(29.0), 0.0], [0.0, 3 * np.sqrt(8.0)]]
+    )
+    upd = model.log_likelihood(particles, OneFix(at), None)
+    # Whitened distances 0, 1, 3: GM losses 0, 1/4, 9/20.
+    np.testing.assert_allclose(upd.log_w, [0.0, -0.25, -0.45], atol=1e-12)
+    assert upd.fix.support == 4
+    flt = ParticleFilter(AerialMap(np.zeros((1, 2)), np.ones((1, 3))), model, 3, rng=0)
+    flt.set_particles(particles)
+    flt.update(OneFix(at))
+    w = np.exp([0.0, -0.25, -0.45])
+    np.testing.assert_allclose(flt.weights, w / w.sum(), rtol=1e-12)
+
+
+def test_robust_fix_gives_the_graph_the_same_fix_as_a_prior():
+    model = RobustFix(HAND, "cauchy", 2.0)
+    answer = model.priors(OneFix([1.0, 2.0]), None, Gaussian.isotropic([0, 0], 5.0))
+    (prior,) = answer.priors
+    np.testing.assert_allclose(prior.mean, [1.0, 2.0])
+    np.testing.assert_allclose(prior.cov, HAND_COV)
+    assert (prior.kernel, prior.kernel_width) == ("cauchy", 2.0)
+
+
+def test_a_thin_cluster_gives_neither_weights_nor_priors():
+    model = RobustFix(HAND)  # min_support 3
+    thin = OneFix([0.0, 0.0], support=2)
+    upd = model.log_likelihood(np.zeros((4, 2)), thin, None)
+    assert upd.log_w is None and "2 < 3" in upd.reason
+    answer = model.priors(thin, None, Gaussian.isotropic([0, 0], 1.0))
+    assert answer.priors == () and "2 < 3" in answer.reason
+
+
+def test_ppf_prior_is_the_fix_with_sigma_o_and_its_gate_uses_the_prediction():
+    ppf = PPF(sigma_o=3.0, gate=3.0)
+    near = ppf.priors(OneFix([4.0, 0.0]), None, Gaussian.isotropic([0, 0], 1.0))
+    (prior,) = near.priors
+    np.testing.assert_allclose(prior.mean, [4.0, 0.0])
+    np.testing.assert_allclose(prior.cov, 3.0 * np.eye(2))
+    assert prior.kernel is None
+    # 4 m against a predicted σ² + Σo = 4 m²: 2 σ, inside; 8 m is 4 σ, outside.
+    far = ppf.priors(OneFix([8.0, 0.0]), None, Gaussian.isotropic([0, 0], 1.0))
+    assert far.priors == () and "gate" in far.reason
+
+
+def _product(mu0, p0, mean, cov):
+    info = np.linalg.inv(p0) + np.linalg.inv(cov)
+    post = np.linalg.inv(info)
+    return post @ (np.linalg.solve(p0, mu0) + np.linalg.solve(cov, mean)), post
+
+
+def test_a_gaussian_likelihoods_site_is_that_gaussian():
+    z, r = np.array([1.0, -1.0]), np.diag([2.0, 3.0])
+    info = np.linalg.inv(r)
+    predicted = Gaussian([0.0, 0.0], np.diag([4.0, 9.0]))
+
+    def ll(points):
+        d = points - z
+        return -0.5 * np.einsum("ij,jk,ik->i", d, info, d)
+
+    site = site_from_likelihood(ll, predicted, n=41, span=5.0)
+    np.testing.assert_allclose(site.mean, z, atol=0.02)
+    np.testing.assert_allclose(site.cov, r, rtol=0.02)
+
+
+def test_capf_site_pulls_toward_the_closer_descriptor_and_not_across():
+    # Two images 10 m apart on the x axis; the query matches the left one better
+    # (distance 1 against 2), so the likelihood is 1 left of x = 0, ½ right of it.
+    amap = AerialMap([[-5.0, 0.0], [5.0, 0.0]], [[0.0, 0.0], [3.0, 0.0]])
+    evidence = DescriptorEvidence(amap, np.array([1.0, 0.0]))
+    sigma = 6.0
+    predicted = Gaussian.isotropic([0.1, 0.0], sigma)
+    answer = CAPF().priors(evidence, amap, predicted)
+    (site,) = answer.priors
+    mu1, p1 = _product(
+        np.array(predicted.mean), np.array(predicted.cov), site.mean, site.cov
+    )
+    # A step likelihood (a left, b right) under N(0, σ²): the posterior mean is
+    # 2 (b − a) σ / ((a + b) √(2π)) = −0.266 σ; the grid gets it to a few %.
+    want = 2 * (0.5 - 1.0) * sigma / (1.5 * np.sqrt(2 * np.pi))
+    assert mu1[0] == pytest.approx(0.1 + want, rel=0.1)
+    assert abs(mu1[1]) < 1e-9  # no pull along y, where the likelihood is flat
+    assert site.cov[1, 1] > 100 * sigma**2  # and (almost) no information
+    assert p1[0, 0] < sigma**2
+
+
+def test_capf_priors_need_the_map_and_a_flat_likelihood_gives_none():
+    amap = AerialMap([[0.0, 0.0]], [[1.0, 0.0]])
+    evidence = DescriptorEvidence(amap, np.array([0.0, 1.0]))
+    predicted = Gaussian.isotropic([0.0, 0.0], 3.0)
+    with pytest.raises(CvgraphError, match="needs the aerial map"):
+        CAPF().priors(evidence, None, predicted)
+    answer = CAPF().priors(evidence, amap, predicted)  # one image: flat
+    assert answer.priors == () and "flat" in answer.reason
