@@ -155,6 +155,11 @@ class GraphConfig:
     correlation_steps: float = 15.0
     pairing_sigma: float = pf.PAPER_PAIRING_SIGMA  # m, the floor of a fix's spread
     clusters: int = 1
+    # The multi-hypothesis model (mh): clusters per step, the probability that
+    # none is right, spread over null_area m² (None: the aerial map's box).
+    hypotheses: int = 3
+    null_weight: float = 0.2
+    null_area: float | None = None
     lag_s: float = 20.0  # fixed-lag window
     gnc: bool = False  # the smoother with GNC (truncated least squares)
 

@@ -7,6 +7,7 @@ from .contract import Estimator
 from .errors import CvgraphError
 from .evidence import DescriptorEvidence, Evidence
 from .filter import ParticleFilter, prior_from_query
+from .fix_models import MixtureFix, RobustFix
 from .fixes import (
     DEFAULT_BANDWIDTH,
     PAPER_PAIRING_SIGMA,
@@ -16,8 +17,8 @@ from .fixes import (
     mean_shift,
 )
 from .kernels import KERNEL_WIDTHS, KERNELS, robust_loss
-from .likelihoods import CAPF, PPF, Likelihood, MeasurementModel, RobustFix, Update
-from .priors import PositionPrior, Priors, site_from_likelihood
+from .likelihoods import CAPF, PPF, Likelihood, MeasurementModel, Update
+from .priors import MixturePrior, PositionPrior, Priors, site_from_likelihood
 from .resampling import RESAMPLERS, ess, get_resampler
 from .state import Belief, Gaussian, Motion
 
@@ -42,6 +43,8 @@ __all__ = [
     "Gaussian",
     "Likelihood",
     "MeasurementModel",
+    "MixtureFix",
+    "MixturePrior",
     "Motion",
     "ParticleFilter",
     "PositionPrior",

@@ -18,8 +18,7 @@ from ._validate import covariance2, float_array, positive, positive_int
 from .aerial_map import AerialMap
 from .errors import CvgraphError
 from .evidence import Evidence
-from .fixes import DEFAULT_BANDWIDTH, Fix, FixModel
-from .kernels import check_kernel, kernel_width, robust_loss
+from .fixes import DEFAULT_BANDWIDTH, Fix
 from .priors import PositionPrior, Priors, site_from_likelihood
 from .state import Gaussian
 
@@ -55,7 +54,7 @@ class MeasurementModel(Likelihood, Protocol):
     ) -> Priors: ...
 
 
-def _maha2(r: np.ndarray, info: np.ndarray) -> np.ndarray:
+def mahalanobis2(r: np.ndarray, info: np.ndarray) -> np.ndarray:
     a, b, c = info[0, 0], info[0, 1], info[1, 1]
     return a * r[:, 0] ** 2 + 2.0 * b * r[:, 0] * r[:, 1] + c * r[:, 1] ** 2
 
@@ -131,7 +130,7 @@ class PPF:
             return Update(
                 None, fix, f"largest cluster has {fix.support} < {self.min_support}"
             )
-        maha2 = _maha2(particles - fix.mean, self._info)
+        maha2 = mahalanobis2(particles - fix.mean, self._info)
         if self.gate is not None and maha2.min() > self.gate**2:
             return Update(
                 None, fix, f"fix outside the {self.gate}σ gate of all particles"
@@ -151,7 +150,7 @@ class PPF:
         if self.gate is not None:
             info = np.linalg.inv(np.asarray(predicted.cov) + self.sigma_o)
             r = (fix.mean - np.asarray(predicted.mean))[None, :]
-            if _maha2(r, info)[0] > self.gate**2:
+            if mahalanobis2(r, info)[0] > self.gate**2:
                 return Priors((), fix, f"fix outside the {self.gate}σ gate")
         return Priors((PositionPrior(fix.mean, self.sigma_o),), fix)
 
@@ -212,83 +211,3 @@ class CAPF:
         if site is None:
             return Priors((), None, "compare-all likelihood flat near the prediction")
         return Priors((site,))
-
-
-class RobustFix:
-    """The robust fix model: each used mean-shift fix (``FixModel``: support,
-    clusters, covariance) a Gaussian in position under a robust ``kernel``.
-
-    For a particle filter ``log w_i = −Σ_fixes ρ(e_i)``, with ``e_i`` the
-    particle's Mahalanobis distance to the fix and ρ the kernel's loss
-    (``cvgraph_pf.kernels``, GTSAM's losses); for a graph, the same fixes as
-    robust priors, so both families weigh a position alike.
-    """
-
-    def __init__(
-        self,
-        fixes: FixModel | None = None,
-        kernel: str | None = "gm",
-        kernel_width: float | None = None,
-    ) -> None:
-        self.fixes = fixes or FixModel()
-        self.kernel = check_kernel(kernel, "RobustFix kernel")
-        self.kernel_width = kernel_width
-        if kernel_width is not None:
-            positive(kernel_width, "RobustFix kernel_width")
-
-    @classmethod
-    def from_config(cls, conf: object, ppf: object | None = None) -> RobustFix:
-        """From the graph's settings (kernel, fix model), the fix's ``k`` and
-        ``bandwidth`` from the PPF's."""
-        own = settings_for(cls.__init__, conf, ("fixes",))
-        return cls(FixModel.from_config(conf, ppf), **own)
-
-    def __repr__(self) -> str:
-        return (
-            f"RobustFix({self.fixes}, kernel={self.kernel}, width={self.kernel_width})"
-        )
-
-    @property
-    def bandwidth(self) -> float:
-        return self.fixes.bandwidth
-
-    def _used(self, evidence: Evidence) -> tuple[list[Fix], Fix | None, str | None]:
-        fm = self.fixes
-        found = evidence.fixes(fm.k, fm.bandwidth)
-        used = fm.used(found)
-        for fix in used:
-            if not np.isfinite(fix.mean).all():
-                raise CvgraphError("RobustFix: a fix is not finite")
-        if used:
-            return used, used[0], None
-        first = found[0] if found else None
-        n = first.support if first else 0
-        return [], first, f"largest cluster has {n} < {fm.min_support}"
-
-    def log_likelihood(
-        self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
-    ) -> Update:
-        used, fix, reason = self._used(evidence)
-        if not used:
-            return Update(None, fix, reason)
-        width = kernel_width(self.kernel, self.kernel_width)
-        ll = np.zeros(len(particles))
-        for f in used:
-            info = np.linalg.inv(self.fixes.covariance(f))
-            ll -= robust_loss(_maha2(particles - f.mean, info), self.kernel, width)
-        return Update(ll, fix)
-
-    def priors(
-        self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian
-    ) -> Priors:
-        used, fix, reason = self._used(evidence)
-        return Priors(
-            tuple(
-                PositionPrior(
-                    f.mean, self.fixes.covariance(f), self.kernel, self.kernel_width
-                )
-                for f in used
-            ),
-            fix,
-            reason,
-        )

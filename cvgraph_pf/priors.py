@@ -32,11 +32,47 @@ class PositionPrior:
 
 
 @dataclass(frozen=True, eq=False)
+class MixturePrior:
+    """Several hypotheses for one position: Gaussians ``means (C, 2)``,
+    ``covs (C, 2, 2)`` with probabilities ``weights (C,)``, and a null
+    hypothesis ("none is right") of probability ``null_weight`` spread
+    uniformly over ``null_area`` m². Its density at ``x`` is
+    ``Σ w_c N(x; μ_c, Σ_c) + null_weight / null_area``."""
+
+    means: np.ndarray
+    covs: np.ndarray
+    weights: np.ndarray
+    null_weight: float
+    null_area: float
+
+    def log_terms(self, points: np.ndarray) -> np.ndarray:
+        """``(len(points), C + 1)``: the log of each hypothesis' term of the
+        density at each point, the null last."""
+        pts = np.atleast_2d(points)
+        out = np.empty((len(pts), len(self.weights) + 1))
+        for c, (mu, cov, w) in enumerate(
+            zip(self.means, self.covs, self.weights, strict=True)
+        ):
+            d = pts - mu
+            maha2 = np.einsum("ij,jk,ik->i", d, np.linalg.inv(cov), d)
+            log_norm = np.log(2 * np.pi) + 0.5 * np.linalg.slogdet(cov)[1]
+            out[:, c] = np.log(w) - log_norm - 0.5 * maha2
+        out[:, -1] = np.log(self.null_weight / self.null_area)
+        return out
+
+    def log_density(self, points: np.ndarray) -> np.ndarray:
+        """The log of the mixture's density at each point ``(M, 2)``."""
+        terms = self.log_terms(points)
+        top = terms.max(axis=1)
+        return top + np.log(np.exp(terms - top[:, None]).sum(axis=1))
+
+
+@dataclass(frozen=True, eq=False)
 class Priors:
     """A model's answer to a factor graph for one step: its ``priors`` (empty
     when the evidence says nothing, with ``reason``), and the fix used."""
 
-    priors: tuple[PositionPrior, ...] = ()
+    priors: tuple[PositionPrior | MixturePrior, ...] = ()
     fix: Fix | None = None
     reason: str | None = None
 

@@ -16,6 +16,7 @@ from cvgraph_pf import (
     Belief,
     Gaussian,
     MeasurementModel,
+    MixturePrior,
     Motion,
     PositionPrior,
     RobustFix,
@@ -162,15 +163,22 @@ class FactorGraphLocalizer:
             return None
         answer = self.model.priors(evidence, self.aerial_map, self._predicted)
         for prior in answer.priors:
-            if not np.isfinite(prior.mean).all():
-                raise CvgraphError(f"graph: non-finite prior at step {self.t}")
             self._fix_list.append((self.t, prior))
-            noise = robust(gaussian(prior.cov), prior.kernel, prior.kernel_width)
-            self._add(
-                self._nodes.position_prior(X(self.t), prior.mean, noise), keep=False
-            )
+            self._add(self._prior_factor(self.t, prior), keep=False)
         self.n_fixes += len(answer.priors)
         return answer.fix if answer.priors else None
+
+    def _prior_factor(self, t: int, prior, kernel: bool = True):
+        """The factor of one prior on node ``t`` (GNC brings its own loss, so
+        ``kernel`` False leaves a Gaussian prior without its kernel)."""
+        if isinstance(prior, MixturePrior):
+            return self._nodes.mixture_prior(X(t), prior)
+        if not np.isfinite(prior.mean).all():
+            raise CvgraphError(f"graph: non-finite prior at step {t}")
+        noise = gaussian(prior.cov)
+        if kernel:
+            noise = robust(noise, prior.kernel, prior.kernel_width)
+        return self._nodes.position_prior(X(t), prior.mean, noise)
 
     def _solve(self, fix: Fix | None) -> Belief:
         key = X(self.t)
@@ -207,10 +215,7 @@ class FactorGraphLocalizer:
         graph = gtsam.NonlinearFactorGraph(self._graph)
         n_known = graph.size()
         for t, prior in self._fix_list:
-            noise = gaussian(prior.cov)
-            if not self.gnc:
-                noise = robust(noise, prior.kernel, prior.kernel_width)
-            graph.add(self._nodes.position_prior(X(t), prior.mean, noise))
+            graph.add(self._prior_factor(t, prior, kernel=not self.gnc))
         if self.mode == "isam2":
             values = self._solver.calculateEstimate()
         else:

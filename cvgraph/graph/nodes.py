@@ -11,9 +11,10 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 
-from cvgraph_pf import Motion
+from cvgraph_pf import MixturePrior, Motion
 
 from ..errors import CvgraphError
+from .mixture import max_mixture_factor
 from .noise import gaussian
 
 
@@ -53,6 +54,17 @@ def world_covariance(theta: float, marginal: np.ndarray) -> np.ndarray:
     return rot @ np.asarray(marginal)[:2, :2] @ rot.T
 
 
+def _point2_position(values: gtsam.Values, key: int):
+    return values.atPoint2(key), np.eye(2)
+
+
+def _pose2_position(values: gtsam.Values, key: int):
+    # Pose2's tangent moves the translation in the body frame: d t = R d(v).
+    pose = values.atPose2(key)
+    c, s = np.cos(pose.theta()), np.sin(pose.theta())
+    return np.array([pose.x(), pose.y()]), np.array([[c, -s, 0.0], [s, c, 0.0]])
+
+
 class Point2Nodes:
     """Nodes are positions; odometry is ``BetweenFactorPoint2``."""
 
@@ -71,6 +83,9 @@ class Point2Nodes:
 
     def position_prior(self, key, xy: np.ndarray, noise):
         return gtsam.PriorFactorPoint2(key, xy, noise)
+
+    def mixture_prior(self, key, mix: MixturePrior):
+        return max_mixture_factor(key, mix, _point2_position, 2)
 
     def value(self, xy: np.ndarray, yaw: float):
         return xy
@@ -115,6 +130,9 @@ class Pose2Nodes:
 
     def position_prior(self, key, xy: np.ndarray, noise):
         return gtsam.PoseTranslationPrior2D(key, xy, noise)
+
+    def mixture_prior(self, key, mix: MixturePrior):
+        return max_mixture_factor(key, mix, _pose2_position, 3)
 
     def value(self, xy: np.ndarray, yaw: float):
         return gtsam.Pose2(xy[0], xy[1], yaw)

@@ -24,6 +24,7 @@ MODELS: dict[str, Callable] = {
     "ppf": lambda cfg: pf.PPF.from_config(cfg.ppf),
     "capf": lambda cfg: pf.CAPF.from_config(cfg.capf),
     "fix": lambda cfg: pf.RobustFix.from_config(cfg.graph, cfg.ppf),
+    "mh": lambda cfg: pf.MixtureFix.from_config(cfg.graph, cfg.ppf),
 }
 # Estimator names and the graph mode each one is.
 GRAPH_MODES = {"isam2": "isam2", "fixed-lag": "fixed_lag", "smoother": "smoother"}

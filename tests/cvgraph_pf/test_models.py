@@ -13,6 +13,7 @@ from cvgraph_pf import (
     Fix,
     FixModel,
     Gaussian,
+    MixtureFix,
     ParticleFilter,
     RobustFix,
     robust_loss,
@@ -171,3 +172,37 @@ def test_capf_priors_need_the_map_and_a_flat_likelihood_gives_none():
         CAPF().priors(evidence, None, predicted)
     answer = CAPF().priors(evidence, amap, predicted)  # one image: flat
     assert answer.priors == () and "flat" in answer.reason
+
+
+class TwoFixes(OneFix):
+    """The largest cluster wrong (support 10), the second right (support 5)."""
+
+    def __init__(self, wrong, right):
+        super().__init__(wrong, support=10, cov=np.zeros((2, 2)))
+        self.second = OneFix(right, support=5, cov=np.zeros((2, 2))).fix
+
+    def fixes(self, k, bandwidth):
+        return (self.fix, self.second)
+
+
+def test_the_mixture_density_by_hand():
+    fm = FixModel(
+        pairing_sigma=2.0, floor_sigma=1.0, spread_weight=1.0, correlation_steps=1.0
+    )
+    model = MixtureFix(fm, hypotheses=2, null_weight=0.25, null_area=1e4)
+    evidence = TwoFixes([100.0, 0.0], [0.0, 0.0])
+    (mix,) = model.priors(evidence, None, Gaussian.isotropic([0, 0], 1.0)).priors
+    # Covariances: pairing 2² / support + floor 1²: 4/10 + 1 and 4/5 + 1.
+    np.testing.assert_allclose(mix.covs, [np.eye(2) * 1.4, np.eye(2) * 1.8])
+    np.testing.assert_allclose(mix.weights, [0.75 * 10 / 15, 0.75 * 5 / 15])
+    x = np.array([[1.0, 0.0]])
+    want = (
+        0.5 * np.exp(-0.5 * 99.0**2 / 1.4) / (2 * np.pi * 1.4)
+        + 0.25 * np.exp(-0.5 / 1.8) / (2 * np.pi * 1.8)
+        + 0.25 / 1e4
+    )
+    upd = model.log_likelihood(x, evidence, None)
+    assert upd.log_w[0] == pytest.approx(np.log(want), rel=1e-12)
+    assert upd.fix.support == 10
+    with pytest.raises(CvgraphError, match="null_area"):
+        MixtureFix(fm).priors(evidence, None, Gaussian.isotropic([0, 0], 1.0))

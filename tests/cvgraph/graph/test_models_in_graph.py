@@ -76,3 +76,75 @@ def test_the_graph_follows_the_compare_all_evidence(mode):
     final = loc.track()[-1] if mode == "smoother" else b
     assert 16.0 < final.mean[0] < 22.0
     assert abs(final.mean[1]) < 1.0
+
+
+class TwoFixes(OneFix):
+    """The largest cluster (support 10) and a second one (support 5)."""
+
+    def __init__(self, largest, second):
+        super().__init__(largest, support=10)
+        self.second = OneFix(second, support=5).fix
+
+    def fixes(self, k, bandwidth):
+        return (self.fix, self.second)
+
+
+def _chain(n=30):
+    return np.c_[np.arange(n) * 2.0, np.zeros(n)]
+
+
+def _drive(loc, truth, evidence, sigma=0.3):
+    loc.start(pf.Gaussian.isotropic(truth[0], 0.5))
+    out = [loc.step(None, evidence[0])]
+    for t in range(1, len(truth)):
+        m = pf.Motion.isotropic(truth[t] - truth[t - 1], sigma)
+        out.append(loc.step(m, evidence[t]))
+    return out
+
+
+@pytest.mark.parametrize("mode", ["isam2", "smoother"])
+def test_the_mixture_follows_the_second_cluster_when_the_first_is_wrong(mode):
+    truth = _chain()
+    evidence = [OneFix(p) for p in truth]
+    for t in range(10, 20):  # ten steps whose largest cluster is 60 m off
+        evidence[t] = TwoFixes(truth[t] + [0.0, 60.0], truth[t])
+    fm = FixModel(correlation_steps=1.0)
+    mh = pf.MixtureFix(fm, hypotheses=3, null_area=1e6)
+    single = pf.RobustFix(fm, kernel=None)
+    err = {}
+    for name, model in (("mh", mh), ("single", single)):
+        loc = FactorGraphLocalizer(mode, model)
+        beliefs = _drive(loc, truth, evidence)
+        if mode == "smoother":
+            beliefs = loc.track()
+        err[name] = max(
+            np.linalg.norm(b.mean - p) for b, p in zip(beliefs, truth, strict=True)
+        )
+    assert err["mh"] < 1.5  # on the second cluster, i.e. on the truth
+    assert err["single"] > 10.0
+
+
+def test_the_mixture_pulls_nothing_when_no_cluster_agrees():
+    truth = _chain()
+    evidence = [OneFix(p) for p in truth]
+    for t in range(10, 20):
+        evidence[t] = TwoFixes(truth[t] + [0.0, 80.0], truth[t] + [0.0, -90.0])
+    mh = pf.MixtureFix(FixModel(correlation_steps=1.0), null_area=1e6)
+    beliefs = _drive(FactorGraphLocalizer("isam2", mh), truth, evidence)
+    err = [np.linalg.norm(b.mean - p) for b, p in zip(beliefs, truth, strict=True)]
+    assert max(err) < 1.5
+
+
+def test_the_max_mixture_factor_costs_the_best_terms_minus_log():
+    fm = FixModel(correlation_steps=1.0)
+    mh = pf.MixtureFix(fm, null_weight=0.1, null_area=1e5)
+    (mix,) = mh.priors(TwoFixes([0.0, 0.0], [8.0, 0.0]), None, None).priors
+    factor = FactorGraphLocalizer()._nodes.mixture_prior(X(0), mix)
+    costs = []
+    for p in ([0.5, 0.0], [7.0, 1.0], [4.0, 40.0]):
+        values = gtsam.Values()
+        values.insert(X(0), np.array(p))
+        costs.append(factor.error(values))
+    best = mix.log_terms(np.array([[0.5, 0.0], [7.0, 1.0], [4.0, 40.0]])).max(axis=1)
+    # Each cost is −log(best term) up to one shared constant.
+    np.testing.assert_allclose(np.array(costs) + best, costs[0] + best[0], atol=1e-9)

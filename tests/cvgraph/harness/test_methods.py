@@ -12,7 +12,7 @@ from cvgraph.harness import methods
 
 def test_the_factorial_is_every_estimator_with_every_model():
     names = methods.factorial()
-    assert names[0] == "dr" and len(names) == 1 + 4 * 3
+    assert names[0] == "dr" and len(names) == 1 + 4 * 4
     assert {"pf:ppf", "pf:capf", "pf:fix", "isam2:capf", "smoother:fix"} <= set(names)
     assert "fixed-lag:ppf" in names
 

@@ -1,0 +1,204 @@
+"""The robust fix models: mean-shift fixes as robust Gaussians (``RobustFix``)
+or as multi-hypothesis mixtures with a null hypothesis (``MixtureFix``), each
+answering a particle filter (log-likelihoods) and a factor graph (priors)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from ._config import settings_for
+from ._validate import positive, positive_int
+from .aerial_map import AerialMap
+from .errors import CvgraphError
+from .evidence import Evidence
+from .fixes import Fix, FixModel
+from .kernels import check_kernel, kernel_width, robust_loss
+from .likelihoods import Update, mahalanobis2
+from .priors import MixturePrior, PositionPrior, Priors
+from .state import Gaussian
+
+
+class RobustFix:
+    """The robust fix model: each used mean-shift fix (``FixModel``: support,
+    clusters, covariance) a Gaussian in position under a robust ``kernel``.
+
+    For a particle filter ``log w_i = −Σ_fixes ρ(e_i)``, with ``e_i`` the
+    particle's Mahalanobis distance to the fix and ρ the kernel's loss
+    (``cvgraph_pf.kernels``, GTSAM's losses); for a graph, the same fixes as
+    robust priors, so both families weigh a position alike.
+    """
+
+    def __init__(
+        self,
+        fixes: FixModel | None = None,
+        kernel: str | None = "gm",
+        kernel_width: float | None = None,
+    ) -> None:
+        self.fixes = fixes or FixModel()
+        self.kernel = check_kernel(kernel, "RobustFix kernel")
+        self.kernel_width = kernel_width
+        if kernel_width is not None:
+            positive(kernel_width, "RobustFix kernel_width")
+
+    @classmethod
+    def from_config(cls, conf: object, ppf: object | None = None) -> RobustFix:
+        """From the graph's settings (kernel, fix model), the fix's ``k`` and
+        ``bandwidth`` from the PPF's."""
+        own = settings_for(cls.__init__, conf, ("fixes",))
+        return cls(FixModel.from_config(conf, ppf), **own)
+
+    def __repr__(self) -> str:
+        return (
+            f"RobustFix({self.fixes}, kernel={self.kernel}, width={self.kernel_width})"
+        )
+
+    @property
+    def bandwidth(self) -> float:
+        return self.fixes.bandwidth
+
+    def _used(self, evidence: Evidence) -> tuple[list[Fix], Fix | None, str | None]:
+        fm = self.fixes
+        found = evidence.fixes(fm.k, fm.bandwidth)
+        used = fm.used(found)
+        for fix in used:
+            if not np.isfinite(fix.mean).all():
+                raise CvgraphError("RobustFix: a fix is not finite")
+        if used:
+            return used, used[0], None
+        first = found[0] if found else None
+        n = first.support if first else 0
+        return [], first, f"largest cluster has {n} < {fm.min_support}"
+
+    def log_likelihood(
+        self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
+    ) -> Update:
+        used, fix, reason = self._used(evidence)
+        if not used:
+            return Update(None, fix, reason)
+        width = kernel_width(self.kernel, self.kernel_width)
+        ll = np.zeros(len(particles))
+        for f in used:
+            info = np.linalg.inv(self.fixes.covariance(f))
+            ll -= robust_loss(
+                mahalanobis2(particles - f.mean, info), self.kernel, width
+            )
+        return Update(ll, fix)
+
+    def priors(
+        self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian
+    ) -> Priors:
+        used, fix, reason = self._used(evidence)
+        return Priors(
+            tuple(
+                PositionPrior(
+                    f.mean, self.fixes.covariance(f), self.kernel, self.kernel_width
+                )
+                for f in used
+            ),
+            fix,
+            reason,
+        )
+
+
+def map_area(aerial_map: AerialMap | None) -> float:
+    """The area (m²) of the aerial map's bounding box, at least 1 km²."""
+    if aerial_map is None:
+        raise CvgraphError(
+            "MixtureFix: give null_area, or the aerial map to take it from"
+        )
+    span = np.ptp(aerial_map.xy, axis=0)
+    return float(max(span[0] * span[1], 1e6))
+
+
+class MixtureFix:
+    """Multi-hypothesis fixes: a step's ``hypotheses`` largest clusters (each
+    with the ``FixModel`` covariance, weighted by its support) and a null
+    hypothesis of probability ``null_weight`` that none is right, uniform over
+    ``null_area`` m² (default: the aerial map's bounding box).
+
+    A particle filter weights by the mixture's density; a factor graph gets it
+    as one ``MixturePrior`` (a max-mixture factor), so that a step whose
+    largest cluster is wrong follows another that agrees with the odometry,
+    and a step where none agrees pulls nothing.
+    """
+
+    # A max-mixture's cost has a minimum per hypothesis: a batch smoother
+    # started from dead reckoning falls into the wrong ones, so it starts
+    # from the online estimates (which need the prediction) instead.
+    needs_prediction = True
+
+    def __init__(
+        self,
+        fixes: FixModel | None = None,
+        hypotheses: int = 3,
+        null_weight: float = 0.2,
+        null_area: float | None = None,
+    ) -> None:
+        hypotheses = positive_int(hypotheses, "MixtureFix hypotheses")
+        self.fixes = replace(fixes or FixModel(), clusters=hypotheses)
+        self.null_weight = positive(null_weight, "MixtureFix null_weight")
+        if self.null_weight >= 1:
+            raise CvgraphError(
+                f"MixtureFix null_weight: a probability below 1, got {null_weight}"
+            )
+        self.null_area = None if null_area is None else positive(null_area, "null_area")
+
+    @classmethod
+    def from_config(cls, conf: object, ppf: object | None = None) -> MixtureFix:
+        """From the graph's settings (fix model, hypotheses, null), the fix's
+        ``k`` and ``bandwidth`` from the PPF's."""
+        own = settings_for(cls.__init__, conf, ("fixes",))
+        return cls(FixModel.from_config(conf, ppf), **own)
+
+    def __repr__(self) -> str:
+        return (
+            f"MixtureFix({self.fixes}, null_weight={self.null_weight}, "
+            f"null_area={self.null_area})"
+        )
+
+    @property
+    def bandwidth(self) -> float:
+        return self.fixes.bandwidth
+
+    def mixture(
+        self, evidence: Evidence, aerial_map: AerialMap | None
+    ) -> tuple[MixturePrior | None, Fix | None, str | None]:
+        """This step's mixture, the largest fix, and why there is none."""
+        fm = self.fixes
+        found = evidence.fixes(fm.k, fm.bandwidth)
+        used = fm.used(found)
+        if not used:
+            n = found[0].support if found else 0
+            return (
+                None,
+                found[0] if found else None,
+                f"largest cluster has {n} < {fm.min_support}",
+            )
+        support = np.array([f.support for f in used], dtype=np.float64)
+        area = self.null_area if self.null_area is not None else map_area(aerial_map)
+        mix = MixturePrior(
+            np.array([f.mean for f in used]),
+            np.array([fm.covariance(f) for f in used]),
+            (1.0 - self.null_weight) * support / support.sum(),
+            self.null_weight,
+            area,
+        )
+        if not np.isfinite(mix.means).all():
+            raise CvgraphError("MixtureFix: a fix is not finite")
+        return mix, used[0], None
+
+    def log_likelihood(
+        self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
+    ) -> Update:
+        mix, fix, reason = self.mixture(evidence, aerial_map)
+        if mix is None:
+            return Update(None, fix, reason)
+        return Update(mix.log_density(particles), fix)
+
+    def priors(
+        self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian
+    ) -> Priors:
+        mix, fix, reason = self.mixture(evidence, aerial_map)
+        return Priors(() if mix is None else (mix,), fix, reason)
