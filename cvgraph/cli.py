@@ -360,7 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--runs", type=int, help="runs with common random numbers (default 5)"
     )
-    p.add_argument("--start", choices=("known", "unknown"), help="start prior")
+    p.add_argument("--start", choices=("known", "unknown", "global"), help="start")
     p.add_argument("--out", help="results folder (default results/compare-NAME-TIME)")
     p.add_argument("--descriptors", help="use this descriptor file")
     p.add_argument("--json", action="store_true", help="metrics as JSON on stdout")

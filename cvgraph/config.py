@@ -35,10 +35,17 @@ class FilterConfig:
 class StartConfig:
     """How every method is started."""
 
-    mode: str = "known"  # known | unknown
+    mode: str = "known"  # known | unknown | global
     sigma: float = 4.0  # m, known start
     unknown_k: int = 20
-    unknown_sigma: float = 9.0  # m, around the first query's fix
+    unknown_sigma: float = 9.0  # m, around the first query's fix (and global)
+    # global: start hypotheses from the clusters of the first `window` queries,
+    # scored by the evidence until the best leads every hypothesis farther
+    # than `separation` m by `margin` nats over ≥ `min_steps` steps.
+    window: int = 100
+    margin: float = 20.0
+    min_steps: int = 10
+    separation: float = 50.0
 
 
 @dataclass
@@ -207,7 +214,7 @@ class Config:
 
 _CHOICES = {
     "filter.resampler": ("sus", "systematic", "stratified", "residual", "multinomial"),
-    "start.mode": ("known", "unknown"),
+    "start.mode": ("known", "unknown", "global"),
     "ppf.sigma_o_is": ("variance", "std"),
     "synthcity.split": ("paper", "interleaved"),
     "synthcity.style": ("varied", "grid"),

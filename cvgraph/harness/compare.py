@@ -22,7 +22,7 @@ from ..io import atomic_dir, write_json
 from .files import trajectory_file, write_errors_csv, write_metrics_csv, write_tum
 from .methods import canonical
 from .methods import check as check_methods
-from .metrics import TrackMetrics, step_errors, track_metrics
+from .metrics import TrackMetrics, start_of, step_errors, track_metrics
 from .scenario import evaluate, realisations, step_interval
 
 logger = logging.getLogger("cvgraph")
@@ -85,8 +85,8 @@ def run_comparison(
         raise CvgraphError(f"{out}: already exists; choose another --out or remove it")
     if runs < 1:
         raise CvgraphError(f"--runs: must be ≥ 1, got {runs}")
-    if start not in ("known", "unknown"):
-        raise CvgraphError(f"--start: known or unknown, got {start!r}")
+    if start not in ("known", "unknown", "global"):
+        raise CvgraphError(f"--start: known, unknown or global, got {start!r}")
     check_methods(methods, cfg)
     resolved = resolve(dataset, cfg)
     if resolved.source == "kitti_imu":
@@ -151,9 +151,14 @@ def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> di
         for method in methods:
             per_run = []
             for run in runs_:
-                track = evaluate(method, cfg, amap, evidence, run, step_s)
+                track = evaluate(method, cfg, amap, evidence, run, step_s, start)
                 m = track_metrics(
-                    truth, track.mean, track.cov, yaw, track.step_s
+                    truth,
+                    track.mean,
+                    track.cov,
+                    yaw,
+                    track.step_s,
+                    start_of(track) if start == "global" else None,
                 ).as_dict()
                 per_run.append(m)
                 per_run_all.append(

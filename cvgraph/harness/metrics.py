@@ -43,6 +43,14 @@ class TrackMetrics:
     within_10m: float
     within_25m: float
     step_ms: float | None
+    # After a global start (None otherwise): the step and metres it converged
+    # at (None when it never did), whether it never did, whether within 100
+    # steps, and the mean error from that step on.
+    start_steps: float | None = None
+    start_metres: float | None = None
+    start_never: float | None = None
+    start_within_100: float | None = None
+    error_after_start: float | None = None
 
     def as_dict(self) -> dict:
         """The metrics that are set, by name."""
@@ -93,17 +101,39 @@ def nees_values(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
     return np.einsum("ti,ti->t", err, np.linalg.solve(reg, err[..., None])[..., 0])
 
 
+def start_of(track) -> tuple[int | None, float | None]:
+    """Where a globally started track converged: (step or None, metres)."""
+    return track.started_at, track.started_m
+
+
+def _start_fields(dist: np.ndarray, start) -> dict:
+    if start is None:
+        return {}
+    step, metres = start
+    if step is None:
+        return {"start_never": 1.0, "start_within_100": 0.0}
+    return {
+        "start_steps": float(step),
+        "start_metres": float(metres),
+        "start_never": 0.0,
+        "start_within_100": float(step <= 100),
+        "error_after_start": float(dist[step:].mean()),
+    }
+
+
 def track_metrics(
     truth: np.ndarray,
     mean: np.ndarray,
     cov: np.ndarray,
     yaw: np.ndarray | None = None,
     step_s: np.ndarray | None = None,
+    start: tuple[int | None, float | None] | None = None,
 ) -> TrackMetrics:
     """L2 error statistics, X/Y and lateral/longitudinal errors, the share of
     steps inside ±3σ per axis, the NEES (mean, median, share of steps within
     the χ²₂ 95 % point), the share within each of RECALL_RADII, the median
-    time per step."""
+    time per step; with ``start`` (a global start's step and metres), how
+    it converged."""
     e = step_errors(truth, mean, yaw)
     dist = e["error"]
     sigma = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
@@ -131,4 +161,5 @@ def track_metrics(
         median_nees=float(np.median(nees)),
         step_ms=None if step_s is None else float(np.median(step_s) * 1e3),
         **within,
+        **_start_fields(dist, start),
     )

@@ -52,6 +52,27 @@ def factorial_table(result: dict, key: str = "mean_error") -> list[str]:
     return lines
 
 
+def global_start_table(result: dict) -> list[str]:
+    """How the global start converged: per method and split, over the runs."""
+
+    def num(r: dict, key: str, fmt: str) -> str:
+        return format(r[key], fmt) if key in r else "—"
+
+    lines = [
+        "Global start (steps / metres until converged: mean over the runs that did)",
+        "| method | split | steps | metres | never | within 100 steps | error after |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for r in result["metrics"]:
+        lines.append(
+            f"| {r['method']} | {r['split']} | {num(r, 'start_steps', '.1f')} "
+            f"| {num(r, 'start_metres', '.0f')} | {num(r, 'start_never', '.2f')} "
+            f"| {num(r, 'start_within_100', '.2f')} "
+            f"| {num(r, 'error_after_start', '.2f')} |"
+        )
+    return lines
+
+
 def compare_tables(result: dict, wall: float) -> str:
     """The printed tables of ``cvgraph compare``: error, evidence, consistency."""
     lines: list[str] = []
@@ -107,5 +128,7 @@ def compare_tables(result: dict, wall: float) -> str:
             nees = f"{r['nees_within_95']:.3f} | {r['median_nees']:.3g}"
             add(f"| {m} | {s} | {band} | {nees} | {near} | {r['step_ms']:.2f} |")
     add("")
+    if result.get("start") == "global":
+        lines.extend([*global_start_table(result), ""])
     add(f"results: {result['out']}  ({wall:.0f} s)")
     return "\n".join(lines)

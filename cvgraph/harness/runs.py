@@ -44,11 +44,15 @@ def draw_runs(
 
 @dataclass(frozen=True, eq=False)
 class Track:
-    """Stacked beliefs: ``mean (T, 2)``, ``cov (T, 2, 2)``, seconds per step."""
+    """Stacked beliefs: ``mean (T, 2)``, ``cov (T, 2, 2)``, seconds per step;
+    after a global start, the step it converged at (None: never) and the
+    metres driven until then."""
 
     mean: np.ndarray
     cov: np.ndarray
     step_s: np.ndarray
+    started_at: int | None = None
+    started_m: float | None = None
 
     @classmethod
     def from_beliefs(cls, beliefs: list[Belief], step_s: np.ndarray) -> Track:

@@ -4,11 +4,14 @@ a split's runs and one estimator's track (its aerial map and evidence come from
 
 from __future__ import annotations
 
+import dataclasses
 import zlib
 
 import numpy as np
 
 import cvgraph_pf as pf
+from cvgraph_pf import settings_for
+from cvgraph_pf.global_start import GlobalStart
 
 from ..errors import CvgraphError
 from . import methods as registry
@@ -50,15 +53,37 @@ def step_interval(seq) -> float:
     return round(float(np.median(dt)), 6)
 
 
+def global_start(make, cfg, amap: pf.AerialMap) -> GlobalStart:
+    """``make()``'s estimator behind the global start of ``cfg.start``."""
+    own = settings_for(GlobalStart.__init__, cfg.start, ("make", "aerial_map", "model"))
+    model = pf.MixtureFix.from_config(cfg.graph, cfg.ppf)
+    return GlobalStart(make, amap, model, start_sigma=cfg.start.unknown_sigma, **own)
+
+
 def evaluate(
-    method: str, cfg, amap: pf.AerialMap, evidence, run: Run, step_s: float
+    method: str,
+    cfg,
+    amap: pf.AerialMap,
+    evidence,
+    run: Run,
+    step_s: float,
+    start: str = "known",
 ) -> Track:
     """One method on one run of a drive whose steps are ``step_s`` apart; its
-    own randomness seeded from (seed, run, method)."""
+    own randomness seeded from (seed, run, method). With ``start="global"``
+    the method starts where the global start converges."""
     seed = zlib.crc32(registry.seed_name(method).encode())
     rng = np.random.default_rng([cfg.seed, run.index, seed])
-    est = registry.build(method, cfg, amap, rng, step_s)
+
+    def make():
+        return registry.build(method, cfg, amap, rng, step_s)
+
+    est = global_start(make, cfg, amap) if start == "global" else make()
     track = run_estimator(est, run, evidence, smoothed=registry.smoothed(method))
+    if start == "global":
+        track = dataclasses.replace(
+            track, started_at=est.converged_step, started_m=est.converged_metres
+        )
     if not np.isfinite(track.mean).all():
         raise CvgraphError(f"{method}: produced a non-finite estimate")
     return track

@@ -203,3 +203,29 @@ def test_a_custom_estimator_from_config(city, monkeypatch, capsys):
         "compare.custom={mine: 'testdata:custom_estimator'}",
     )
     assert [m["method"] for m in result["metrics"]] == ["mine", "mine"]
+
+
+def test_a_global_start_reports_how_it_converged(city, monkeypatch, capsys):
+    summary, out = _compare(
+        city,
+        monkeypatch,
+        capsys,
+        "--methods",
+        "pf:mh,smoother:fix",
+        "--start",
+        "global",
+        "--set",
+        "start.min_steps=3",
+    )
+    assert summary["start"] == "global"
+    result = json.loads((out / "results.json").read_text())
+    for r in result["per_run"]:
+        assert r["start_never"] in (0.0, 1.0)
+        if r["start_never"] == 0.0:
+            assert 0 <= r["start_steps"] < r["n_steps"] and r["start_metres"] >= 0
+            assert r["error_after_start"] > 0
+    assert any(r["start_never"] == 0.0 for r in result["per_run"])
+    # The smoother's track keeps one belief per step, before the start too.
+    test = next(r for r in result["per_run"] if r["split"] == "test")
+    xy = read_tum(out / "trajectories" / "test_smoother-fix_run0.tum")[1]
+    assert len(xy) == test["n_steps"]
