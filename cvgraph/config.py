@@ -172,6 +172,22 @@ class GraphConfig:
 
 
 @dataclass
+class ImuConfig:
+    """The IMU graph's sensor noise (``imu:`` methods). The defaults are
+    synthcity's IMU (per-sample white noise 0.05 m/s² and 0.004 rad/s at
+    100 Hz, constant biases of σ 0.05 m/s² and 0.002 rad/s); set your sensor's."""
+
+    acc_sigma: float = 0.005  # m/s²/√Hz: 0.05 per sample × √(1/100 s)
+    gyro_sigma: float = 4e-4  # rad/s/√Hz
+    integration_sigma: float = 1e-4
+    acc_bias_sigma: float = 1e-5  # random walk per sample (the biases are constant)
+    gyro_bias_sigma: float = 1e-6
+    gravity: float = 9.81
+    acc_bias_prior: float = 0.1  # m/s², twice the generator's σ
+    gyro_bias_prior: float = 0.004  # rad/s
+
+
+@dataclass
 class CompareConfig:
     """``cvgraph compare``."""
 
@@ -200,6 +216,7 @@ class Config:
     train: TrainConfig = field(default_factory=TrainConfig)
     evidence: EvidenceConfig = field(default_factory=EvidenceConfig)
     graph: GraphConfig = field(default_factory=GraphConfig)
+    imu: ImuConfig = field(default_factory=ImuConfig)
     compare: CompareConfig = field(default_factory=CompareConfig)
     filter: FilterConfig = field(default_factory=FilterConfig)
     start: StartConfig = field(default_factory=StartConfig)

@@ -20,7 +20,7 @@ from .kernels import KERNEL_WIDTHS, KERNELS, robust_loss
 from .likelihoods import CAPF, PPF, Likelihood, MeasurementModel, Update
 from .priors import MixturePrior, PositionPrior, Priors, site_from_likelihood
 from .resampling import RESAMPLERS, ess, get_resampler
-from .state import Belief, Gaussian, Motion
+from .state import Belief, Gaussian, ImuMotion, ImuSegment, Motion
 
 __version__ = "0.1.0"
 
@@ -41,6 +41,8 @@ __all__ = [
     "Fix",
     "FixModel",
     "Gaussian",
+    "ImuMotion",
+    "ImuSegment",
     "Likelihood",
     "MeasurementModel",
     "MixtureFix",

@@ -74,6 +74,37 @@ class Motion:
         return motion
 
 
+@dataclass(frozen=True, eq=False)
+class ImuSegment:
+    """The raw IMU between two image times ``t0`` < ``t1`` (s): sample times
+    ``t (n,)``, specific force ``acc (n, 3)`` (m/s²) and rates ``gyro (n, 3)``
+    (rad/s) in the body frame; sample i holds until the next (the last to
+    ``t1``), the first from ``t0``."""
+
+    t0: float
+    t1: float
+    t: np.ndarray
+    acc: np.ndarray
+    gyro: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class ImuMotion(Motion):
+    """An odometry increment that also carries the raw IMU between its two
+    image times, for an estimator that integrates the IMU itself."""
+
+    imu: ImuSegment | None = None
+
+    @classmethod
+    def of(cls, motion: Motion, imu: ImuSegment) -> ImuMotion:
+        """``motion`` with ``imu`` attached (its arrays shared, not rebuilt)."""
+        out = object.__new__(cls)
+        for name in ("delta", "cov", "chol"):
+            object.__setattr__(out, name, getattr(motion, name))
+        object.__setattr__(out, "imu", imu)
+        return out
+
+
 @functools.lru_cache(maxsize=64)
 def _isotropic_factors(sigma: float) -> tuple[np.ndarray, np.ndarray]:
     probe = Motion(np.zeros(2), _isotropic(sigma, "Motion sigma"))

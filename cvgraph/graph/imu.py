@@ -10,7 +10,7 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import B, V, X
 
-from cvgraph_pf import Belief
+from cvgraph_pf import Belief, Gaussian, ImuMotion, PositionPrior, settings_for
 
 from ..errors import CvgraphError
 from .noise import gaussian, robust
@@ -18,7 +18,8 @@ from .noise import gaussian, robust
 
 @dataclass
 class ImuNoise:
-    """Continuous-time IMU noise: white noise and bias random-walk sigmas."""
+    """Continuous-time IMU noise: white noise and bias random-walk sigmas
+    (the walk's per sample), and the prior sigmas of the initial biases."""
 
     acc_sigma: float = 0.01
     gyro_sigma: float = 1.75e-4
@@ -26,6 +27,13 @@ class ImuNoise:
     acc_bias_sigma: float = 1.67e-4
     gyro_bias_sigma: float = 2.91e-6
     gravity: float = 9.8
+    acc_bias_prior: float = 0.1
+    gyro_bias_prior: float = 5e-5
+
+    @classmethod
+    def from_config(cls, conf: object) -> ImuNoise:
+        """From any settings object with (some of) the field names."""
+        return cls(**settings_for(cls, conf))
 
 
 def _params(n: ImuNoise) -> gtsam.PreintegrationParams:
@@ -66,12 +74,13 @@ class ImuLocalizer:
         cov: np.ndarray,
         velocity: np.ndarray | None = None,
         yaw: float = 0.0,
+        velocity_sigma: float = 1.0,
     ) -> Belief:
         """The first key: ``position`` (3,) with ``cov`` (3, 3); ``velocity`` (3,)
         when known (else 0 with a 1000 m/s σ); ``yaw`` of the body frame."""
         self.k, self.t = 0, float(t0)
         v0 = np.zeros(3) if velocity is None else np.asarray(velocity, float)
-        v_sigma = 1000.0 if velocity is None else 1.0
+        v_sigma = 1000.0 if velocity is None else velocity_sigma
         params = gtsam.ISAM2Params()
         params.setFactorization("QR")  # bias sigmas of 1e-6 make Cholesky fragile
         self._isam = gtsam.ISAM2(params)
@@ -89,7 +98,10 @@ class ImuLocalizer:
                 V(0), v0, gtsam.noiseModel.Isotropic.Sigma(3, v_sigma)
             )
         )
-        bias_sigmas = np.r_[np.ones(3) * 0.1, np.ones(3) * 5e-5]
+        bias_sigmas = np.r_[
+            np.ones(3) * self.noise.acc_bias_prior,
+            np.ones(3) * self.noise.gyro_bias_prior,
+        ]
         graph.add(
             gtsam.PriorFactorConstantBias(
                 B(0),
@@ -113,6 +125,7 @@ class ImuLocalizer:
         gyro: np.ndarray,
         fix: np.ndarray | None = None,
         fix_cov: np.ndarray | None = None,
+        priors: tuple[PositionPrior, ...] = (),
     ) -> Belief:
         if not np.isfinite(acc).all() or not np.isfinite(gyro).all():
             raise CvgraphError(f"imu: non-finite IMU samples before t = {t}")
@@ -149,26 +162,94 @@ class ImuLocalizer:
         values.insert(V(k), pred.velocity())
         values.insert(B(k), self._bias)
         if fix is not None:
-            f = np.zeros(3)
-            f[: len(fix)] = fix
-            cov = np.eye(3) * 1e4  # a 2-D fix says nothing of height
-            cov[: len(fix), : len(fix)] = fix_cov
-            graph.add(gtsam.GPSFactor(X(k), f, robust(gaussian(cov), self.kernel)))
+            graph.add(self._gps(k, fix, fix_cov, self.kernel, None))
+        for prior in priors:
+            graph.add(
+                self._gps(k, prior.mean, prior.cov, prior.kernel, prior.kernel_width)
+            )
         try:
             self._isam.update(graph, values)
-            est = self._isam.calculateEstimate()
+            # The latest key only: the whole estimate would grow with the drive.
+            pose = self._isam.calculateEstimatePose3(X(k))
+            velocity = self._isam.calculateEstimateVector(V(k))
+            self._bias = self._isam.calculateEstimateConstantBias(B(k))
         except RuntimeError as exc:
             raise CvgraphError(f"imu: GTSAM could not solve key {k} ({exc})") from None
-        self._state = gtsam.NavState(est.atPose3(X(k)), est.atVector(V(k)))
-        self._bias = est.atConstantBias(B(k))
+        self._state = gtsam.NavState(pose, velocity)
         self.t = float(t)
         return self._belief()
+
+    @staticmethod
+    def _gps(k: int, fix, fix_cov, kernel, width):
+        f = np.zeros(3)
+        f[: len(fix)] = fix
+        cov = np.eye(3) * 1e4  # a 2-D fix says nothing of height
+        cov[: len(fix), : len(fix)] = fix_cov
+        return gtsam.GPSFactor(X(k), f, robust(gaussian(cov), kernel, width))
 
     def _belief(self) -> Belief:
         k = self.k
         pose = self._isam.calculateEstimatePose3(X(k))
         cov = world_position_covariance(pose, self._isam.marginalCovariance(X(k)))
         return Belief(pose.translation()[:2], cov)
+
+
+class ImuGraph:
+    """The estimator contract over ``ImuLocalizer``: each step's ``ImuMotion``
+    brings the raw IMU since the previous image, and the measurement model's
+    position priors become GPS-like factors. Heading and speed come from the
+    IMU: only the start is set from the first increment (its direction and
+    speed, weakly held), as a driver's first seconds of odometry would give
+    them. The first image's evidence, before any IMU, is not used.
+    """
+
+    def __init__(
+        self,
+        model,
+        noise: ImuNoise | None = None,
+        aerial_map=None,
+    ) -> None:
+        if getattr(model, "needs_prediction", False) or not callable(
+            getattr(model, "priors", None)
+        ):
+            raise CvgraphError(
+                f"imu: the IMU graph takes fix-like models (fix, ppf), not {model!r}"
+            )
+        self.model, self.noise, self.aerial_map = model, noise or ImuNoise(), aerial_map
+        self._loc: ImuLocalizer | None = None
+
+    def start(self, prior: Gaussian) -> Belief:
+        self._prior, self._loc = prior, None
+        self._last = Belief(np.asarray(prior.mean), np.asarray(prior.cov))
+        return self._last
+
+    def step(self, motion, evidence) -> Belief:
+        if motion is None:
+            return self._last
+        if not isinstance(motion, ImuMotion) or motion.imu is None:
+            raise CvgraphError(
+                "imu: this method needs the drive's IMU (an ImuMotion per step); "
+                "the data set has no imu.csv"
+            )
+        seg = motion.imu
+        if self._loc is None:
+            dt = seg.t1 - seg.t0
+            v = np.r_[motion.delta / dt, 0.0]
+            yaw = float(np.arctan2(v[1], v[0]))
+            cov = np.eye(3)
+            cov[:2, :2] = self._prior.cov
+            self._loc = ImuLocalizer(self.noise)
+            v_sigma = float(np.sqrt(np.trace(motion.cov) / 2)) / dt + 0.1
+            self._loc.start(seg.t0, np.r_[self._prior.mean, 0.0], cov, v, yaw, v_sigma)
+        priors = ()
+        if evidence is not None and getattr(evidence, "valid", True):
+            predicted = Gaussian(self._last.mean, self._last.cov + motion.cov)
+            answer = self.model.priors(evidence, self.aerial_map, predicted)
+            priors = answer.priors
+        self._last = self._loc.step(
+            seg.t1, seg.t, seg.acc, seg.gyro, priors=tuple(priors)
+        )
+        return self._last
 
 
 def fuse_gps(

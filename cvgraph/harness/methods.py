@@ -14,6 +14,7 @@ import cvgraph_pf as pf
 
 from ..errors import CvgraphError
 from ..graph import FactorGraphLocalizer
+from ..graph.imu import ImuGraph, ImuNoise
 
 Factory = Callable[..., object]  # (cfg, aerial_map, rng) -> Estimator
 # Every entry is called as (cfg, aerial_map, rng, step_s).
@@ -28,7 +29,9 @@ MODELS: dict[str, Callable] = {
 }
 # Estimator names and the graph mode each one is.
 GRAPH_MODES = {"isam2": "isam2", "fixed-lag": "fixed_lag", "smoother": "smoother"}
-ESTIMATORS = ("pf", *GRAPH_MODES)
+ESTIMATORS = ("pf", *GRAPH_MODES, "imu")
+# The IMU graph (iSAM2 over IMU preintegration) takes Gaussian position priors.
+IMU_MODELS = ("fix", "ppf")
 ALIASES = {
     "ppf": "pf:ppf",
     "capf": "pf:capf",
@@ -71,6 +74,11 @@ def canonical(name: str) -> str:
     if name == "dr":
         return name
     estimator, sep, model = name.partition(":")
+    if estimator == "imu" and model in MODELS and model not in IMU_MODELS:
+        raise CvgraphError(
+            f"compare.methods: '{name}': the IMU graph takes the models "
+            f"{', '.join(IMU_MODELS)}"
+        )
     if not sep or estimator not in ESTIMATORS or model not in MODELS:
         raise CvgraphError(
             f"compare.methods: unknown method '{name}' (known: dr, "
@@ -82,8 +90,16 @@ def canonical(name: str) -> str:
 
 
 def factorial() -> list[str]:
-    """Every estimator with every model, and dead reckoning: the full grid."""
-    return ["dr", *(f"{e}:{m}" for e in ESTIMATORS for m in MODELS)]
+    """Every estimator with every model it takes, and dead reckoning."""
+    return [
+        "dr",
+        *(
+            f"{e}:{m}"
+            for e in ESTIMATORS
+            for m in MODELS
+            if e != "imu" or m in IMU_MODELS
+        ),
+    ]
 
 
 def seed_name(name: str) -> str:
@@ -102,6 +118,8 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
     model = MODELS[model_name](cfg)
     if estimator == "pf":
         return pf.ParticleFilter.from_config(cfg.filter, amap, model, rng)
+    if estimator == "imu":
+        return ImuGraph(model, ImuNoise.from_config(cfg.imu), amap)
     return FactorGraphLocalizer.from_config(
         cfg.graph, GRAPH_MODES[estimator], step_s, cfg.ppf, model, amap
     )

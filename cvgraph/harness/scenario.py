@@ -5,6 +5,7 @@ a split's runs and one estimator's track (its aerial map and evidence come from
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import zlib
 
 import numpy as np
@@ -39,6 +40,39 @@ def realisations(
             cfg.ppf.bandwidth,
         )
         out = [Run(r.index, r.motions, prior) for r in out]
+    if seq.imu is not None:
+        segments = imu_segments(seq)
+        out = [
+            Run(
+                r.index,
+                [
+                    pf.ImuMotion.of(m, s)
+                    for m, s in zip(r.motions, segments, strict=True)
+                ],
+                r.prior,
+            )
+            for r in out
+        ]
+    return out
+
+
+def imu_segments(seq) -> list[pf.ImuSegment]:
+    """The drive's IMU between consecutive image times: the sample in force
+    at the first time and every sample before the second."""
+    imu, t = seq.imu, np.asarray(seq.t, dtype=np.float64)
+    out = []
+    for t0, t1 in itertools.pairwise(t):
+        lo = max(int(np.searchsorted(imu.t, t0, side="right")) - 1, 0)
+        hi = int(np.searchsorted(imu.t, t1, side="left"))
+        if hi <= lo:
+            raise CvgraphError(
+                f"{seq.name}: no IMU samples between t = {t0} and {t1} (imu.csv)"
+            )
+        out.append(
+            pf.ImuSegment(
+                float(t0), float(t1), imu.t[lo:hi], imu.acc[lo:hi], imu.gyro[lo:hi]
+            )
+        )
     return out
 
 

@@ -2,9 +2,12 @@ import gtsam
 import numpy as np
 import pytest
 
+import cvgraph_pf as pf
 from cvgraph.config import load_config
 from cvgraph.data.registry import resolve
-from cvgraph.graph.imu import fuse_gps, world_position_covariance
+from cvgraph.errors import CvgraphError
+from cvgraph.graph import FixModel
+from cvgraph.graph.imu import ImuGraph, ImuNoise, fuse_gps, world_position_covariance
 
 
 @pytest.fixture(scope="module")
@@ -45,3 +48,50 @@ def test_pose_marginals_are_rotated_into_the_world_frame():
     np.testing.assert_allclose(
         world_position_covariance(pose, marginal), np.diag([1.0, 4.0]), atol=1e-12
     )
+
+
+class AtFix:
+    """Evidence whose one cluster is at a given point."""
+
+    valid = True
+
+    def __init__(self, xy):
+        m = np.asarray(xy, float)
+        self.fix = pf.Fix(m, np.zeros((2, 2)), 5, np.arange(5), m, 20)
+
+    def fixes(self, k, bandwidth):
+        return (self.fix,)
+
+
+def test_the_imu_method_recovers_a_straight_noise_free_drive():
+    # 10 s north-east at 10 m/s, images at 5 Hz, IMU at 100 Hz, no noise:
+    # a level body moving at constant velocity feels gravity alone.
+    heading = np.pi / 4
+    t_img = np.arange(51) * 0.2
+    truth = 10.0 * t_img[:, None] * [np.cos(heading), np.sin(heading)]
+    t_imu = np.arange(0.0, 10.0, 0.01)
+    acc = np.tile([0.0, 0.0, 9.81], (len(t_imu), 1))
+    gyro = np.zeros((len(t_imu), 3))
+    model = pf.RobustFix(FixModel(correlation_steps=1.0, floor_sigma=1.0))
+    est = ImuGraph(model, ImuNoise(gravity=9.81, gyro_bias_prior=1e-3))
+    est.start(pf.Gaussian.isotropic(truth[0], 1.0))
+    beliefs = [est.step(None, AtFix(truth[0]))]
+    for i in range(1, len(t_img)):
+        lo, hi = np.searchsorted(t_imu, [t_img[i - 1], t_img[i]])
+        seg = pf.ImuSegment(
+            t_img[i - 1], t_img[i], t_imu[lo:hi], acc[lo:hi], gyro[lo:hi]
+        )
+        motion = pf.ImuMotion.of(pf.Motion.isotropic(truth[i] - truth[i - 1], 0.1), seg)
+        beliefs.append(est.step(motion, AtFix(truth[i])))
+    err = np.linalg.norm(np.array([b.mean for b in beliefs]) - truth, axis=1)
+    # Each fix alone is good to 3.4 m (σ); the IMU graph holds to 11 cm.
+    assert err.max() < 0.25 and err.mean() < 0.1
+
+
+def test_the_imu_method_needs_the_imu_and_a_fix_like_model():
+    with pytest.raises(CvgraphError, match="fix-like models"):
+        ImuGraph(pf.CAPF())
+    est = ImuGraph(pf.RobustFix())
+    est.start(pf.Gaussian.isotropic([0.0, 0.0], 1.0))
+    with pytest.raises(CvgraphError, match="needs the drive's IMU"):
+        est.step(pf.Motion.isotropic([1.0, 0.0], 0.1), None)

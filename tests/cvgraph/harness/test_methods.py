@@ -12,7 +12,9 @@ from cvgraph.harness import methods
 
 def test_the_factorial_is_every_estimator_with_every_model():
     names = methods.factorial()
-    assert names[0] == "dr" and len(names) == 1 + 4 * 4
+    # pf, isam2, fixed-lag, smoother × ppf, capf, fix, mh; imu × fix, ppf.
+    assert names[0] == "dr" and len(names) == 1 + 4 * 4 + 2
+    assert "imu:fix" in names and "imu:capf" not in names
     assert {"pf:ppf", "pf:capf", "pf:fix", "isam2:capf", "smoother:fix"} <= set(names)
     assert "fixed-lag:ppf" in names
 
@@ -46,6 +48,11 @@ def test_methods_are_built_from_their_two_halves():
     assert isinstance(graph, FactorGraphLocalizer) and graph.mode == "fixed_lag"
     assert graph.model.max_reach == 30.0 and graph.aerial_map is amap
     assert methods.smoothed("smoother:ppf") and not methods.smoothed("isam2:ppf")
+
+
+def test_the_imu_graph_takes_fix_like_models_only():
+    with pytest.raises(CvgraphError, match="IMU graph takes the models fix, ppf"):
+        methods.canonical("imu:capf")
 
 
 @pytest.mark.parametrize("bad", ["ekf", "pf:gps", "ekf:capf", "pf"])
