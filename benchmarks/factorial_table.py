@@ -49,7 +49,8 @@ def one(regime: str, seed: int) -> dict:
 
 
 def _err(row: dict, method: str, split: str) -> float:
-    return row["cells"][f"{method}/{split}"]["mean_error"]
+    cell = row["cells"].get(f"{method}/{split}")
+    return float("nan") if cell is None else cell["mean_error"]
 
 
 def report(rows: list[dict]) -> None:
@@ -65,7 +66,7 @@ def report(rows: list[dict]) -> None:
             for m in MODELS:
                 c = np.mean([_err(r, f"{e}:{m}", "complete") for r in these])
                 t = np.mean([_err(r, f"{e}:{m}", "test") for r in these])
-                cells.append(f"{c:.2f} / {t:.2f}")
+                cells.append("—" if np.isnan(c) else f"{c:.2f} / {t:.2f}")
             print(f"| {e} | " + " | ".join(cells) + " |")
         print("\nper seed, test drive: ratios")
         for r in these:
@@ -84,6 +85,7 @@ def report(rows: list[dict]) -> None:
                 e: _err(r, f"{e}:mh", "test") / _err(r, f"{e}:fix", "test")
                 for e in ("isam2", "smoother")
             }
+            graphs = [m for m in MODELS if f"isam2:{m}/test" in r["cells"]]
             cons = {
                 m: min(
                     r["cells"][f"{e}:{m}/{s}"][k]
@@ -91,7 +93,7 @@ def report(rows: list[dict]) -> None:
                     for s in ("complete", "test")
                     for k in ("nees_within_95",)
                 )
-                for m in MODELS
+                for m in graphs
             }
             print(
                 f"seed {r['seed']}: isam2÷pf same model "

@@ -8,6 +8,7 @@ the paper's (``configs/paper.yaml`` spells them out).
 from __future__ import annotations
 
 import dataclasses
+import re
 import types
 import typing
 from dataclasses import dataclass, field
@@ -242,6 +243,9 @@ _CHOICES = {
 }
 
 
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
+
+
 def _coerce(value: Any, hint: Any, where: str) -> Any:
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)
@@ -267,6 +271,9 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
             raise CvgraphError(f"{where}: expected an integer, got {value!r}")
         return value
     if hint is float:
+        if isinstance(value, str) and _NUMBER.fullmatch(value.strip()):
+            # YAML 1.1 reads 1e-4 (no dot) as a string; take it as the number.
+            value = float(value)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise CvgraphError(f"{where}: expected a number, got {value!r}")
         return float(value)

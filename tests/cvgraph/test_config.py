@@ -35,8 +35,10 @@ def test_overrides_are_typed():
             "filter.n_particles=1000",
             "ppf.sigma_o=[2, 5]",
             "filter.resample_below_ess=0.5",
+            "imu.gyro_bias_sigma=1e-6",  # YAML 1.1 reads this as a string
         ],
     )
+    assert cfg.imu.gyro_bias_sigma == 1e-6
     assert cfg.filter.n_particles == 1000
     assert cfg.ppf.sigma_o == [2.0, 5.0]
     assert cfg.filter.resample_below_ess == 0.5
@@ -50,6 +52,8 @@ def test_overrides_are_typed():
         ("filter.n_particles=many", "filter.n_particles: expected an integer"),
         ("filter.n_particles=2.5", "expected an integer"),
         ("odometry.sigma=true", "expected a number"),
+        ("odometry.sigma=wide", "expected a number"),
+        ("odometry.sigma=nan", "expected a number"),
         ("filter.resampler=best", "must be one of sus"),
         ("filter=3", "'filter' must be a mapping"),
         ("nothing", "expected key=value"),
