@@ -83,6 +83,13 @@ class ImuLocalizer:
         v_sigma = 1000.0 if velocity is None else velocity_sigma
         params = gtsam.ISAM2Params()
         params.setFactorization("QR")  # bias sigmas of 1e-6 make Cholesky fragile
+        # Back-substitute only where the update moved the solution by > 1 cm:
+        # at the default 1 mm the whole drive is revisited every step and the
+        # step's cost grows with the drive (9.5 ms after 1500 synthcity steps,
+        # 2.9 ms with 1 cm, the same track to the millimetre).
+        gauss_newton = gtsam.ISAM2GaussNewtonParams()
+        gauss_newton.setWildfireThreshold(0.01)
+        params.setOptimizationParams(gauss_newton)
         self._isam = gtsam.ISAM2(params)
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         pose = gtsam.Pose3(gtsam.Rot3.Yaw(yaw), np.asarray(position, float))
