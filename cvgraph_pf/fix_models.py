@@ -135,7 +135,11 @@ class MixtureFix:
         hypotheses: int = 3,
         null_weight: float = 0.2,
         null_area: float | None = None,
+        kernel: str | None = None,
+        kernel_width: float | None = None,
     ) -> None:
+        self.kernel = check_kernel(kernel, "MixtureFix kernel")
+        self.kernel_width = kernel_width
         hypotheses = positive_int(hypotheses, "MixtureFix hypotheses")
         self.fixes = replace(fixes or FixModel(), clusters=hypotheses)
         self.null_weight = positive(null_weight, "MixtureFix null_weight")
@@ -184,6 +188,8 @@ class MixtureFix:
             (1.0 - self.null_weight) * support / support.sum(),
             self.null_weight,
             area,
+            self.kernel,
+            self.kernel_width,
         )
         if not np.isfinite(mix.means).all():
             raise CvgraphError("MixtureFix: a fix is not finite")

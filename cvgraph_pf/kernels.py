@@ -51,3 +51,24 @@ def robust_loss(
         return 0.5 * c * c * e2 / (c * c + e2)
     # dcs: quadratic up to e² = c, then bounded
     return np.where(e2 <= c, 0.5 * e2, (3 * c * e2 - c * c) / (2 * (c + e2)))
+
+
+def robust_weight(
+    maha2: np.ndarray, kernel: str | None, width: float | None = None
+) -> np.ndarray:
+    """The kernel's weight ρ'(e)/e at squared whitened errors ``maha2``: what
+    iteratively reweighted least squares (and GTSAM's robust models) scale a
+    residual's information by; 1 without a kernel."""
+    e2 = np.asarray(maha2, dtype=np.float64)
+    kernel = check_kernel(kernel)
+    if kernel is None:
+        return np.ones_like(e2)
+    c = kernel_width(kernel, width)
+    if kernel == "huber":
+        e = np.sqrt(e2)
+        return np.where(e <= c, 1.0, c / np.maximum(e, 1e-300))
+    if kernel == "cauchy":
+        return 1.0 / (1.0 + e2 / (c * c))
+    if kernel == "gm":
+        return c**4 / (c * c + e2) ** 2
+    return np.where(e2 <= c, 1.0, 4 * c * c / (c + e2) ** 2)

@@ -17,6 +17,7 @@ import numpy as np
 
 from .errors import CvgraphError
 from .fixes import Fix
+from .kernels import robust_loss
 from .state import Gaussian
 
 
@@ -37,13 +38,16 @@ class MixturePrior:
     ``covs (C, 2, 2)`` with probabilities ``weights (C,)``, and a null
     hypothesis ("none is right") of probability ``null_weight`` spread
     uniformly over ``null_area`` m². Its density at ``x`` is
-    ``Σ w_c N(x; μ_c, Σ_c) + null_weight / null_area``."""
+    ``Σ w_c N(x; μ_c, Σ_c) + null_weight / null_area``; with a robust
+    ``kernel`` each hypothesis' ½e² becomes the kernel's loss ρ(e)."""
 
     means: np.ndarray
     covs: np.ndarray
     weights: np.ndarray
     null_weight: float
     null_area: float
+    kernel: str | None = None
+    kernel_width: float | None = None
 
     def log_terms(self, points: np.ndarray) -> np.ndarray:
         """``(len(points), C + 1)``: the log of each hypothesis' term of the
@@ -56,7 +60,8 @@ class MixturePrior:
             d = pts - mu
             maha2 = np.einsum("ij,jk,ik->i", d, np.linalg.inv(cov), d)
             log_norm = np.log(2 * np.pi) + 0.5 * np.linalg.slogdet(cov)[1]
-            out[:, c] = np.log(w) - log_norm - 0.5 * maha2
+            loss = robust_loss(maha2, self.kernel, self.kernel_width)
+            out[:, c] = np.log(w) - log_norm - loss
         out[:, -1] = np.log(self.null_weight / self.null_area)
         return out
 

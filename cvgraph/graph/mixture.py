@@ -12,6 +12,7 @@ import gtsam
 import numpy as np
 
 from cvgraph_pf import MixturePrior
+from cvgraph_pf.kernels import robust_loss, robust_weight
 
 # (values, key) -> (position (2,), d position / d tangent (2, dof))
 PositionOf = Callable[[gtsam.Values, int], tuple[np.ndarray, np.ndarray]]
@@ -22,10 +23,12 @@ def max_mixture_factor(key: int, mix: MixturePrior, position: PositionOf, dof: i
     dimensions; ``position`` reads the node's position and its Jacobian)."""
     whiten = [np.linalg.cholesky(np.linalg.inv(c)).T for c in mix.covs]  # WᵀW = Σ⁻¹
     # −log of each term's constant part; the null's is its whole term.
-    gamma = [
-        -np.log(w) + np.log(2 * np.pi) + 0.5 * np.linalg.slogdet(c)[1]
-        for w, c in zip(mix.weights, mix.covs, strict=True)
-    ]
+    gamma = np.array(
+        [
+            -np.log(w) + np.log(2 * np.pi) + 0.5 * np.linalg.slogdet(c)[1]
+            for w, c in zip(mix.weights, mix.covs, strict=True)
+        ]
+    )
     gamma_null = -np.log(mix.null_weight / mix.null_area)
     floor = min(min(gamma), gamma_null)
     offsets = [np.sqrt(2 * (g - floor)) for g in gamma]
@@ -35,15 +38,22 @@ def max_mixture_factor(key: int, mix: MixturePrior, position: PositionOf, dof: i
     def error(this, values, jacobians):
         xy, d_xy = position(values, this.keys()[0])
         residuals = [w @ (xy - m) for w, m in zip(whiten, means, strict=True)]
-        costs = [0.5 * r @ r + g for r, g in zip(residuals, gamma, strict=True)]
+        e2 = np.array([r @ r for r in residuals])
+        costs = robust_loss(e2, mix.kernel, mix.kernel_width) + gamma
         best = int(np.argmin(costs))
         if costs[best] >= gamma_null:  # "none is right": no pull
             if jacobians is not None:
                 jacobians[0] = np.zeros((3, dof))
             return np.array([0.0, 0.0, null_offset])
+        # Under a kernel the residual is scaled so that ½‖e‖² is the loss ρ, and
+        # the Jacobian by √w, as GTSAM's robust noise models linearise.
+        e2b = max(float(e2[best]), 1e-12)
+        loss = float(costs[best] - gamma[best])
+        size = np.sqrt(2 * loss / e2b) if mix.kernel else 1.0
+        slope = np.sqrt(robust_weight(e2b, mix.kernel, mix.kernel_width))
         if jacobians is not None:
-            jacobians[0] = np.vstack([whiten[best] @ d_xy, np.zeros((1, dof))])
-        return np.array([*residuals[best], offsets[best]])
+            jacobians[0] = np.vstack([slope * whiten[best] @ d_xy, np.zeros((1, dof))])
+        return np.array([*(size * residuals[best]), offsets[best]])
 
     return gtsam.CustomFactor(
         gtsam.noiseModel.Unit.Create(3), gtsam.KeyVector([key]), error

@@ -206,3 +206,17 @@ def test_the_mixture_density_by_hand():
     assert upd.fix.support == 10
     with pytest.raises(CvgraphError, match="null_area"):
         MixtureFix(fm).priors(evidence, None, Gaussian.isotropic([0, 0], 1.0))
+
+
+def test_a_kernel_in_the_mixture_bounds_each_hypothesis_loss():
+    fm = FixModel(
+        pairing_sigma=2.0, floor_sigma=1.0, spread_weight=1.0, correlation_steps=1.0
+    )
+    model = MixtureFix(fm, hypotheses=1, null_weight=0.25, null_area=1e4, kernel="gm")
+    evidence = OneFix([0.0, 0.0], support=4, cov=np.zeros((2, 2)))
+    # One hypothesis, covariance 4/4 + 1 = 2 I; at 2 m its whitened error² is 2,
+    # and GM's loss c²e²/(2(c² + e²)) = 1/3 takes the place of e²/2 = 1.
+    x = np.array([[2.0, 0.0]])
+    want = 0.75 * np.exp(-1.0 / 3.0) / (2 * np.pi * 2.0) + 0.25 / 1e4
+    upd = model.log_likelihood(x, evidence, None)
+    assert upd.log_w[0] == pytest.approx(np.log(want), rel=1e-12)

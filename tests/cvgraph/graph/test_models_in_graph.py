@@ -148,3 +148,23 @@ def test_the_max_mixture_factor_costs_the_best_terms_minus_log():
     best = mix.log_terms(np.array([[0.5, 0.0], [7.0, 1.0], [4.0, 40.0]])).max(axis=1)
     # Each cost is −log(best term) up to one shared constant.
     np.testing.assert_allclose(np.array(costs) + best, costs[0] + best[0], atol=1e-9)
+
+
+def test_a_kernelled_max_mixture_costs_the_kernels_loss():
+    fm = FixModel(correlation_steps=1.0)
+    mh = pf.MixtureFix(fm, hypotheses=1, null_weight=1e-9, null_area=1e9, kernel="gm")
+    (mix,) = mh.priors(OneFix([0.0, 0.0]), None, None).priors
+    factor = FactorGraphLocalizer()._nodes.mixture_prior(X(0), mix)
+    info = np.linalg.inv(mix.covs[0])
+    costs, losses = [], []
+    for p in ([0.5, 0.0], [3.0, 1.0], [20.0, -5.0]):
+        values = gtsam.Values()
+        values.insert(X(0), np.array(p))
+        costs.append(factor.error(values))
+        losses.append(
+            pf.robust_loss(np.array([np.array(p) @ info @ np.array(p)]), "gm")[0]
+        )
+    # The factor's cost is the GM loss plus one constant (its weight's offset).
+    np.testing.assert_allclose(
+        np.array(costs) - losses, costs[0] - losses[0], atol=1e-9
+    )
