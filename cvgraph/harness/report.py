@@ -20,8 +20,9 @@ def compare_json(result: dict, wall: float, start: str) -> dict:
 
 def factorial_table(result: dict, key: str = "mean_error") -> list[str]:
     """Estimators as rows, measurement models as columns, one cell per split
-    (``key`` averaged over the runs); empty when the comparison holds fewer
-    than two estimators or two models."""
+    (``key`` averaged over the runs); empty unless the comparison holds at
+    least two estimators and two models, each estimator with every model (the
+    IMU graph excepted: it takes only some)."""
     specs = result.get("method_specs", {})
     cells = {}
     for label, spec in specs.items():
@@ -30,7 +31,12 @@ def factorial_table(result: dict, key: str = "mean_error") -> list[str]:
             cells.setdefault((estimator, model), label)
     estimators = list(dict.fromkeys(e for e, _ in cells))
     models = list(dict.fromkeys(m for _, m in cells))
-    if len(estimators) < 2 or len(models) < 2:
+    full = all((e, m) in cells for e in estimators for m in models)
+    # (the IMU graph takes only some models: its row may have gaps)
+    full = full or all(
+        (e, m) in cells for e in estimators if e != "imu" for m in models
+    )
+    if len(estimators) < 2 or len(models) < 2 or not full:
         return []
     by = {(r["method"], r["split"]): r for r in result["metrics"]}
     splits = result["splits"]

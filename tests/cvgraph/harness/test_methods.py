@@ -59,3 +59,29 @@ def test_the_imu_graph_takes_fix_like_models_only():
 def test_an_unknown_method_names_what_is_known(bad):
     with pytest.raises(CvgraphError, match=r"unknown method.*ESTIMATOR:MODEL"):
         methods.canonical(bad)
+
+
+def test_the_factorial_table_has_estimators_as_rows_and_models_as_columns():
+    from cvgraph.harness.report import factorial_table
+
+    names = ["dr", "pf:capf", "pf:fix", "isam2:capf", "isam2:fix"]
+    result = {
+        "splits": ["complete", "test"],
+        "method_specs": {m: methods.canonical(m) for m in names},
+        "metrics": [
+            {
+                "method": m,
+                "split": s,
+                "mean_error": float(i) + (0.5 if s == "test" else 0),
+            }
+            for i, m in enumerate(names)
+            for s in ("complete", "test")
+        ],
+    }
+    lines = factorial_table(result)
+    assert lines[1] == "| estimator | capf | fix |"
+    assert lines[3] == "| pf | 1.00 / 1.50 | 2.00 / 2.50 |"
+    assert lines[4] == "| isam2 | 3.00 / 3.50 | 4.00 / 4.50 |"
+    # A sparse grid (today's default methods) prints no table.
+    result["method_specs"] = {"dr": "dr", "capf": "pf:capf", "fg-isam2": "isam2:fix"}
+    assert factorial_table(result) == []
