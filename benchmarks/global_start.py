@@ -4,7 +4,7 @@ until it converged, whether it did within 100 steps, and its error after
 convergence against the known start's error over the same steps.
 
     CVGRAPH_DATA=… python benchmarks/global_start.py --seeds 0,1,2 \
-        [--regimes default,hard] [--methods pf:fix,pf:mh,isam2:fix,isam2:mh]
+        [--regimes default,grid,hard] [--methods pf:fix,pf:mh,isam2:fix,isam2:mh]
 """
 
 from __future__ import annotations
@@ -19,7 +19,13 @@ import numpy as np
 from cvgraph.config import load_config
 from cvgraph.harness.compare import run_comparison
 
-REGIMES = {"default": None, "hard": Path(__file__).parents[1] / "configs/hard.yaml"}
+HARD = Path(__file__).parents[1] / "configs/hard.yaml"
+# name -> (config file, overrides)
+REGIMES = {
+    "default": (None, []),
+    "grid": (None, ["synthcity.style=grid"]),
+    "hard": (HARD, []),
+}
 
 
 def _errors(out: Path) -> dict:
@@ -35,7 +41,8 @@ def _errors(out: Path) -> dict:
 
 
 def one(regime: str, seed: int, methods: list[str]) -> list[dict]:
-    cfg = load_config(REGIMES[regime], [f"synthcity.seed={seed}"])
+    path, sets = REGIMES[regime]
+    cfg = load_config(path, [*sets, f"synthcity.seed={seed}"])
     base = Path(tempfile.mkdtemp(prefix="cvgraph-global-"))
     res = {}
     for start in ("global", "known"):
