@@ -208,13 +208,25 @@ class ImuGraph:
     IMU: only the start is set from the first increment (its direction and
     speed, weakly held), as a driver's first seconds of odometry would give
     them. The first image's evidence, before any IMU, is not used.
+
+    A stiff IMU chain that a run of wrong fixes has pulled off cannot come
+    back: the kernel then discards every later fix. So when the last
+    ``lost_steps`` fixes all lie beyond the χ²₂ 99.7 % gate of the estimate
+    (by the fix's covariance, as the kernel weighs it) and most of them (60 %)
+    agree once carried to one time by the odometry (within ``agree_m``), the
+    graph starts again at the latest fix, with the heading and speed of the
+    last ten increments; ``reanchors`` counts it.
     """
+
+    GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
 
     def __init__(
         self,
         model,
         noise: ImuNoise | None = None,
         aerial_map=None,
+        lost_steps: int = 25,
+        agree_m: float = 20.0,
     ) -> None:
         if getattr(model, "needs_prediction", False) or not callable(
             getattr(model, "priors", None)
@@ -223,12 +235,27 @@ class ImuGraph:
                 f"imu: the IMU graph takes fix-like models (fix, ppf), not {model!r}"
             )
         self.model, self.noise, self.aerial_map = model, noise or ImuNoise(), aerial_map
+        self.lost_steps, self.agree_m = lost_steps, agree_m
         self._loc: ImuLocalizer | None = None
 
     def start(self, prior: Gaussian) -> Belief:
         self._prior, self._loc = prior, None
         self._last = Belief(np.asarray(prior.mean), np.asarray(prior.cov))
+        self._odometry = np.zeros(2)  # the increments' sum so far
+        self._recent: list[np.ndarray] = []  # the latest motions' increments
+        self._off: list[tuple[np.ndarray, np.ndarray]] = []  # (fix, odometry)
+        self.reanchors = 0
         return self._last
+
+    def _begin(self, seg, mean, cov2, deltas, motion_cov) -> None:
+        dt = seg.t1 - seg.t0
+        v = np.r_[np.mean(deltas, axis=0) / dt, 0.0]
+        yaw = float(np.arctan2(v[1], v[0]))
+        cov = np.eye(3)
+        cov[:2, :2] = cov2
+        self._loc = ImuLocalizer(self.noise)
+        v_sigma = float(np.sqrt(np.trace(motion_cov) / 2 / len(deltas))) / dt + 0.1
+        self._loc.start(seg.t0, np.r_[mean, 0.0], cov, v, yaw, v_sigma)
 
     def step(self, motion, evidence) -> Belief:
         if motion is None:
@@ -239,24 +266,48 @@ class ImuGraph:
                 "the data set has no imu.csv"
             )
         seg = motion.imu
+        self._odometry = self._odometry + motion.delta
+        self._recent = [*self._recent[-9:], np.asarray(motion.delta)]
         if self._loc is None:
-            dt = seg.t1 - seg.t0
-            v = np.r_[motion.delta / dt, 0.0]
-            yaw = float(np.arctan2(v[1], v[0]))
-            cov = np.eye(3)
-            cov[:2, :2] = self._prior.cov
-            self._loc = ImuLocalizer(self.noise)
-            v_sigma = float(np.sqrt(np.trace(motion.cov) / 2)) / dt + 0.1
-            self._loc.start(seg.t0, np.r_[self._prior.mean, 0.0], cov, v, yaw, v_sigma)
+            self._begin(
+                seg, self._prior.mean, self._prior.cov, [motion.delta], motion.cov
+            )
         priors = ()
         if evidence is not None and getattr(evidence, "valid", True):
             predicted = Gaussian(self._last.mean, self._last.cov + motion.cov)
             answer = self.model.priors(evidence, self.aerial_map, predicted)
             priors = answer.priors
+            if self._lost(priors, predicted):
+                latest = priors[0]
+                self.reanchors += 1
+                self._off = []
+                self._begin(seg, latest.mean, latest.cov, self._recent, motion.cov)
         self._last = self._loc.step(
             seg.t1, seg.t, seg.acc, seg.gyro, priors=tuple(priors)
         )
         return self._last
+
+    def _lost(self, priors, predicted: Gaussian) -> bool:
+        """Whether the last ``lost_steps`` fixes disagree with the estimate and
+        agree with each other."""
+        if not priors:
+            return False
+        # Judged as the kernel judges a fix: by the fix's own covariance (the
+        # estimate's grows without bound once it is off).
+        first = priors[0]
+        d = first.mean - predicted.mean
+        far = d @ np.linalg.solve(first.cov, d) > self.GATE2
+        if not far:
+            self._off = []
+            return False
+        self._off = [*self._off[-(self.lost_steps - 1) :], (first.mean, self._odometry)]
+        if len(self._off) < self.lost_steps:
+            return False
+        # Each fix carried to now by the odometry since it was taken; most of
+        # them (wrong fixes come in too) must agree on one place.
+        here = np.array([f + (self._odometry - o) for f, o in self._off])
+        near = np.linalg.norm(here - np.median(here, axis=0), axis=1) <= self.agree_m
+        return bool(near.mean() >= 0.6)
 
 
 def fuse_gps(

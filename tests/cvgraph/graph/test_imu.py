@@ -95,3 +95,28 @@ def test_the_imu_method_needs_the_imu_and_a_fix_like_model():
     est.start(pf.Gaussian.isotropic([0.0, 0.0], 1.0))
     with pytest.raises(CvgraphError, match="needs the drive's IMU"):
         est.step(pf.Motion.isotropic([1.0, 0.0], 0.1), None)
+
+
+def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree():
+    # Started 80 m off with a confident prior: every fix is far beyond the
+    # kernel's reach, the stiff IMU chain would never come back by itself.
+    heading = 0.0
+    t_img = np.arange(61) * 0.2
+    truth = 10.0 * t_img[:, None] * [np.cos(heading), np.sin(heading)]
+    t_imu = np.arange(0.0, 12.0, 0.01)
+    acc = np.tile([0.0, 0.0, 9.81], (len(t_imu), 1))
+    gyro = np.zeros((len(t_imu), 3))
+    est = ImuGraph(
+        pf.RobustFix(FixModel(correlation_steps=1.0)), ImuNoise(gravity=9.81)
+    )
+    est.start(pf.Gaussian.isotropic(truth[0] + [0.0, 80.0], 0.5))
+    est.step(None, AtFix(truth[0]))
+    for i in range(1, len(t_img)):
+        lo, hi = np.searchsorted(t_imu, [t_img[i - 1], t_img[i]])
+        seg = pf.ImuSegment(
+            t_img[i - 1], t_img[i], t_imu[lo:hi], acc[lo:hi], gyro[lo:hi]
+        )
+        motion = pf.ImuMotion.of(pf.Motion.isotropic(truth[i] - truth[i - 1], 0.1), seg)
+        belief = est.step(motion, AtFix(truth[i]))
+    assert est.reanchors == 1
+    assert np.linalg.norm(belief.mean - truth[-1]) < 2.0
