@@ -186,6 +186,9 @@ class ImuConfig:
     gravity: float = 9.81
     acc_bias_prior: float = 0.1  # m/s², twice the generator's σ
     gyro_bias_prior: float = 0.004  # rad/s
+    # Re-anchor after this many fixes beyond the kernel's gate that agree with
+    # each other (None: never; see cvgraph.graph.imu.ImuGraph).
+    reanchor_steps: int | None = None
 
 
 @dataclass

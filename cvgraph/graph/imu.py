@@ -215,7 +215,9 @@ class ImuGraph:
     (by the fix's covariance, as the kernel weighs it) and most of them (60 %)
     agree once carried to one time by the odometry (within ``agree_m``), the
     graph starts again at the latest fix, with the heading and speed of the
-    last ten increments; ``reanchors`` counts it.
+    last ten increments; ``reanchors`` counts it. Off by default
+    (``lost_steps`` None): on the repetitive city a run of wrong fixes along
+    a parallel street passes the test too (README, "The raw-IMU graph").
     """
 
     GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
@@ -225,7 +227,7 @@ class ImuGraph:
         model,
         noise: ImuNoise | None = None,
         aerial_map=None,
-        lost_steps: int = 25,
+        lost_steps: int | None = None,
         agree_m: float = 20.0,
     ) -> None:
         if getattr(model, "needs_prediction", False) or not callable(
@@ -290,7 +292,7 @@ class ImuGraph:
     def _lost(self, priors, predicted: Gaussian) -> bool:
         """Whether the last ``lost_steps`` fixes disagree with the estimate and
         agree with each other."""
-        if not priors:
+        if not priors or self.lost_steps is None:
             return False
         # Judged as the kernel judges a fix: by the fix's own covariance (the
         # estimate's grows without bound once it is off).

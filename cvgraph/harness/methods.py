@@ -119,7 +119,8 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
     if estimator == "pf":
         return pf.ParticleFilter.from_config(cfg.filter, amap, model, rng)
     if estimator == "imu":
-        return ImuGraph(model, ImuNoise.from_config(cfg.imu), amap)
+        noise = ImuNoise.from_config(cfg.imu)
+        return ImuGraph(model, noise, amap, lost_steps=cfg.imu.reanchor_steps)
     return FactorGraphLocalizer.from_config(
         cfg.graph, GRAPH_MODES[estimator], step_s, cfg.ppf, model, amap
     )

@@ -106,9 +106,8 @@ def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree():
     t_imu = np.arange(0.0, 12.0, 0.01)
     acc = np.tile([0.0, 0.0, 9.81], (len(t_imu), 1))
     gyro = np.zeros((len(t_imu), 3))
-    est = ImuGraph(
-        pf.RobustFix(FixModel(correlation_steps=1.0)), ImuNoise(gravity=9.81)
-    )
+    model = pf.RobustFix(FixModel(correlation_steps=1.0))
+    est = ImuGraph(model, ImuNoise(gravity=9.81), lost_steps=25)  # off by default
     est.start(pf.Gaussian.isotropic(truth[0] + [0.0, 80.0], 0.5))
     est.step(None, AtFix(truth[0]))
     for i in range(1, len(t_img)):
