@@ -97,7 +97,8 @@ def test_the_imu_method_needs_the_imu_and_a_fix_like_model():
         est.step(pf.Motion.isotropic([1.0, 0.0], 0.1), None)
 
 
-def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree():
+@pytest.mark.parametrize("lost_steps", [25, None])
+def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree(lost_steps):
     # Started 80 m off with a confident prior: every fix is far beyond the
     # kernel's reach, the stiff IMU chain would never come back by itself.
     heading = 0.0
@@ -107,7 +108,7 @@ def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree():
     acc = np.tile([0.0, 0.0, 9.81], (len(t_imu), 1))
     gyro = np.zeros((len(t_imu), 3))
     model = pf.RobustFix(FixModel(correlation_steps=1.0))
-    est = ImuGraph(model, ImuNoise(gravity=9.81), lost_steps=25)  # off by default
+    est = ImuGraph(model, ImuNoise(gravity=9.81), lost_steps=lost_steps)
     est.start(pf.Gaussian.isotropic(truth[0] + [0.0, 80.0], 0.5))
     est.step(None, AtFix(truth[0]))
     for i in range(1, len(t_img)):
@@ -117,5 +118,9 @@ def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree():
         )
         motion = pf.ImuMotion.of(pf.Motion.isotropic(truth[i] - truth[i - 1], 0.1), seg)
         belief = est.step(motion, AtFix(truth[i]))
-    assert est.reanchors == 1
-    assert np.linalg.norm(belief.mean - truth[-1]) < 2.0
+    if lost_steps is None:  # the default: no re-anchor, and still far off
+        assert est.reanchors == 0
+        assert np.linalg.norm(belief.mean - truth[-1]) > 20.0
+    else:
+        assert est.reanchors == 1
+        assert np.linalg.norm(belief.mean - truth[-1]) < 2.0
