@@ -14,9 +14,9 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from _regimes import regime_config
 
 import cvgraph_pf as pf
-from cvgraph.config import load_config
 from cvgraph.harness import methods
 from cvgraph.harness.compare import run_comparison
 
@@ -54,7 +54,7 @@ def main() -> None:
     print("| seed | " + " | ".join(names) + " |  (mean error m, complete / test)")
     print("|---:|" + "---:|" * len(names))
     for s in args.seeds.split(","):
-        cfg = load_config(None, [f"synthcity.seed={s}"])
+        cfg = regime_config("default", int(s))
         out = Path(tempfile.mkdtemp(prefix="cvgraph-capf-")) / "r"
         result = run_comparison(
             cfg, "synthcity", names, cfg.runs, "known", out, progress=False

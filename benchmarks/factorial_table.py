@@ -19,17 +19,16 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _regimes import every_seed, regime_config
 
-from cvgraph.config import load_config
 from cvgraph.harness.compare import run_comparison
 from cvgraph.harness.methods import ESTIMATORS, MODELS, factorial
 
-REGIMES = {"default": None, "hard": Path(__file__).parents[1] / "configs/hard.yaml"}
 KEYS = ("mean_error", "nees_within_95", "within_3sigma_x", "within_3sigma_y", "step_ms")
 
 
 def one(regime: str, seed: int) -> dict:
-    cfg = load_config(REGIMES[regime], [f"synthcity.seed={seed}"])
+    cfg = regime_config(regime, seed)
     out = Path(tempfile.mkdtemp(prefix="cvgraph-factorial-")) / f"{regime}-{seed}"
     t0 = time.perf_counter()
     result = run_comparison(
@@ -88,10 +87,9 @@ def report(rows: list[dict]) -> None:
             graphs = [m for m in MODELS if f"isam2:{m}/test" in r["cells"]]
             cons = {
                 m: min(
-                    r["cells"][f"{e}:{m}/{s}"][k]
+                    r["cells"][f"{e}:{m}/{sp}"]["nees_within_95"]
                     for e in ("isam2", "fixed-lag", "smoother")
-                    for s in ("complete", "test")
-                    for k in ("nees_within_95",)
+                    for sp in ("complete", "test")
                 )
                 for m in graphs
             }
@@ -118,13 +116,7 @@ def main() -> None:
     if args.report:
         report(json.loads(Path(args.report).read_text()))
         return
-    rows = []
-    for regime in args.regimes.split(","):
-        for s in args.seeds.split(","):
-            rows.append(one(regime, int(s)))
-            if args.json:
-                Path(args.json).write_text(json.dumps(rows, indent=1))
-    report(rows)
+    report(every_seed(lambda g, s: [one(g, s)], args.regimes, args.seeds, args.json))
 
 
 if __name__ == "__main__":

@@ -10,39 +10,24 @@ convergence against the known start's error over the same steps.
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 from pathlib import Path
 
 import numpy as np
+from _regimes import every_seed, regime_config
 
-from cvgraph.config import load_config
 from cvgraph.harness.compare import run_comparison
-
-HARD = Path(__file__).parents[1] / "configs/hard.yaml"
-# name -> (config file, overrides)
-REGIMES = {
-    "default": (None, []),
-    "grid": (None, ["synthcity.style=grid"]),
-    "hard": (HARD, []),
-}
+from cvgraph.harness.files import read_errors_csv
 
 
 def _errors(out: Path) -> dict:
-    """Per (split, method, run): the error at every step, from errors.csv."""
-    import csv
-
-    errs: dict = {}
-    with open(out / "errors.csv") as f:
-        for r in csv.DictReader(f):
-            key = (r["split"], r["method"], int(r["run"]))
-            errs.setdefault(key, []).append(np.hypot(float(r["ex"]), float(r["ey"])))
-    return {k: np.array(v) for k, v in errs.items()}
+    """Per (split, method, run): the error at every step."""
+    blocks = read_errors_csv(out / "errors.csv")
+    return {k: np.hypot(b["ex"], b["ey"]) for k, b in blocks.items()}
 
 
 def one(regime: str, seed: int, methods: list[str]) -> list[dict]:
-    path, sets = REGIMES[regime]
-    cfg = load_config(path, [*sets, f"synthcity.seed={seed}"])
+    cfg = regime_config(regime, seed)
     base = Path(tempfile.mkdtemp(prefix="cvgraph-global-"))
     res = {}
     for start in ("global", "known"):
@@ -106,12 +91,10 @@ def main() -> None:
     ap.add_argument("--methods", default="pf:fix,pf:mh,isam2:fix,isam2:mh")
     ap.add_argument("--json", help="also write the rows to this file")
     args = ap.parse_args()
-    rows = []
-    for regime in args.regimes.split(","):
-        for s in args.seeds.split(","):
-            rows += one(regime, int(s), args.methods.split(","))
-            if args.json:
-                Path(args.json).write_text(json.dumps(rows, indent=1))
+    names = args.methods.split(",")
+    rows = every_seed(
+        lambda g, s: one(g, s, names), args.regimes, args.seeds, args.json
+    )
     report(rows)
 
 

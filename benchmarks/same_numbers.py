@@ -6,12 +6,18 @@ commits can be compared byte for byte:
     python benchmarks/same_numbers.py > b.json     # at another
     cmp a.json b.json
 
+``--methods`` and ``--starts`` choose other methods and starts (for instance
+``--methods $(python -c 'from cvgraph.harness.methods import factorial;
+print(",".join(factorial()))') --starts known,global``) where both commits
+have them.
+
 The city, the network and the descriptors are made from nothing in a
 temporary folder each time (about a minute on 2 cores).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import sys
@@ -38,15 +44,19 @@ TIMINGS = {"step_ms", "wall_s"}
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--starts", default="known,unknown")
+    args = ap.parse_args()
     root = Path(tempfile.mkdtemp(prefix="cvgraph-same-"))
     os.environ["CVGRAPH_DATA"] = str(root / "cache")
     path = ensure_synthcity(TINY_CITY, [120], [(50.0, -50.0)], root / "data")
     out = {}
-    for start in ("known", "unknown"):
+    for start in args.starts.split(","):
         result = run_comparison(
             load_config(None, SETS),
             str(path),
-            METHODS,
+            args.methods.split(","),
             2,
             start,
             root / f"out-{start}",

@@ -14,7 +14,7 @@ from .aerial_map import AerialMap
 from .errors import CvgraphError
 from .evidence import Evidence
 from .fixes import Fix, FixModel
-from .kernels import check_kernel, kernel_width, robust_loss
+from .kernels import check_kernel, robust_loss
 from .likelihoods import Update, mahalanobis2
 from .priors import MixturePrior, PositionPrior, Priors
 from .state import Gaussian
@@ -58,38 +58,23 @@ class RobustFix:
     def bandwidth(self) -> float:
         return self.fixes.bandwidth
 
-    def _used(self, evidence: Evidence) -> tuple[list[Fix], Fix | None, str | None]:
-        fm = self.fixes
-        found = evidence.fixes(fm.k, fm.bandwidth)
-        used = fm.used(found)
-        for fix in used:
-            if not np.isfinite(fix.mean).all():
-                raise CvgraphError("RobustFix: a fix is not finite")
-        if used:
-            return used, used[0], None
-        first = found[0] if found else None
-        n = first.support if first else 0
-        return [], first, f"largest cluster has {n} < {fm.min_support}"
-
     def log_likelihood(
         self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
     ) -> Update:
-        used, fix, reason = self._used(evidence)
+        used, fix, reason = self.fixes.select(evidence)
         if not used:
             return Update(None, fix, reason)
-        width = kernel_width(self.kernel, self.kernel_width)
         ll = np.zeros(len(particles))
         for f in used:
             info = np.linalg.inv(self.fixes.covariance(f))
-            ll -= robust_loss(
-                mahalanobis2(particles - f.mean, info), self.kernel, width
-            )
+            d2 = mahalanobis2(particles - f.mean, info)
+            ll -= robust_loss(d2, self.kernel, self.kernel_width)
         return Update(ll, fix)
 
     def priors(
         self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian
     ) -> Priors:
-        used, fix, reason = self._used(evidence)
+        used, fix, reason = self.fixes.select(evidence)
         return Priors(
             tuple(
                 PositionPrior(
@@ -159,7 +144,7 @@ class MixtureFix:
     def __repr__(self) -> str:
         return (
             f"MixtureFix({self.fixes}, null_weight={self.null_weight}, "
-            f"null_area={self.null_area})"
+            f"null_area={self.null_area}, kernel={self.kernel})"
         )
 
     @property
@@ -171,15 +156,9 @@ class MixtureFix:
     ) -> tuple[MixturePrior | None, Fix | None, str | None]:
         """This step's mixture, the largest fix, and why there is none."""
         fm = self.fixes
-        found = evidence.fixes(fm.k, fm.bandwidth)
-        used = fm.used(found)
+        used, fix, reason = fm.select(evidence)
         if not used:
-            n = found[0].support if found else 0
-            return (
-                None,
-                found[0] if found else None,
-                f"largest cluster has {n} < {fm.min_support}",
-            )
+            return None, fix, reason
         support = np.array([f.support for f in used], dtype=np.float64)
         area = self.null_area if self.null_area is not None else map_area(aerial_map)
         mix = MixturePrior(
@@ -191,9 +170,7 @@ class MixtureFix:
             self.kernel,
             self.kernel_width,
         )
-        if not np.isfinite(mix.means).all():
-            raise CvgraphError("MixtureFix: a fix is not finite")
-        return mix, used[0], None
+        return mix, fix, None
 
     def log_likelihood(
         self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap

@@ -189,6 +189,19 @@ class FixModel:
         """The fixes of one step this model uses, largest first."""
         return [f for f in fixes[: self.clusters] if f.support >= self.min_support]
 
+    def select(self, evidence) -> tuple[list[Fix], Fix | None, str | None]:
+        """One step's used fixes (largest first), the largest cluster, and why
+        none is used; a used fix that is not finite is an error."""
+        found = evidence.fixes(self.k, self.bandwidth)
+        used = self.used(found)
+        if any(not np.isfinite(f.mean).all() for f in used):
+            raise CvgraphError("fix model: a fix is not finite")
+        if used:
+            return used, used[0], None
+        first = found[0] if found else None
+        n = first.support if first else 0
+        return [], first, f"largest cluster has {n} < {self.min_support}"
+
     def covariance(self, fix: Fix) -> np.ndarray:
         """The measurement covariance of ``fix`` (m²)."""
         n = max(fix.support, 1)

@@ -3,7 +3,9 @@
 Every cluster of the first ``window`` queries is a hypothesis for where the
 drive began (its fix carried back to step 0 by the odometry so far). Each
 hypothesis is scored by the log-density of every step's multi-hypothesis
-mixture (``MixtureFix``: the clusters and a null hypothesis) at the position
+mixture (``MixtureFix``: the clusters and a null hypothesis; without the
+model's kernel, whose bounded loss would score a hypothesis far from every
+cluster almost as well as one on a cluster) at the position
 the odometry puts it — so wrong hypotheses fall behind as evidence accumulates
 and one wrong fix cannot decide. When the best hypothesis leads every other
 one farther than ``separation`` m from it by ``margin`` nats, over at least
@@ -14,6 +16,7 @@ then the belief is the hypotheses' weighted mean and spread.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -65,19 +68,19 @@ class GlobalStart:
         self.score = np.zeros(0)
         self.inner, self.converged_step, self.converged_metres = None, None, None
         self.beliefs: list[Belief] = []
-        self._prior = prior
         self._evidence = None
         return self._unknown()
 
     def step(self, motion: Motion | None, evidence: object) -> Belief:
-        if motion is not None:
-            self.t += 1
-            self.offset.append(self.offset[-1] + motion.delta)
-            self.drift.append(self.drift[-1] + motion.cov)
-            self.metres.append(self.metres[-1] + float(np.linalg.norm(motion.delta)))
-        if self.inner is not None:
+        if self.inner is not None:  # started: the wrapped estimator alone
             belief = self.inner.step(motion, evidence)
         else:
+            if motion is not None:
+                self.t += 1
+                self.offset.append(self.offset[-1] + motion.delta)
+                self.drift.append(self.drift[-1] + motion.cov)
+                step_m = float(np.linalg.norm(motion.delta))
+                self.metres.append(self.metres[-1] + step_m)
             belief = self._search(evidence)
         self.beliefs.append(belief)
         return belief
@@ -96,13 +99,8 @@ class GlobalStart:
         for b in np.unique(born):
             rows = born == b
             lo, hi = sorted((int(b), at))
-            widened = MixturePrior(
-                mix.means,
-                mix.covs + (self.drift[hi] - self.drift[lo]),
-                mix.weights,
-                mix.null_weight,
-                mix.null_area,
-            )
+            drift = self.drift[hi] - self.drift[lo]
+            widened = replace(mix, covs=mix.covs + drift, kernel=None)
             out[rows] = widened.log_density(starts[rows] + self.offset[at])
         return out
 

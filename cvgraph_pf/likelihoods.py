@@ -120,16 +120,24 @@ class PPF:
             f"gate={self.gate})"
         )
 
+    def _largest(
+        self, evidence: Evidence, aerial_map: AerialMap | None
+    ) -> tuple[Fix, str | None]:
+        """The largest cluster of the top-k (k at most the map's size), and
+        why it is not used when its support is too small."""
+        k = self.k if aerial_map is None else min(self.k, len(aerial_map))
+        fix = evidence.fixes(k, self.bandwidth)[0]
+        if fix.support < self.min_support:
+            return fix, f"largest cluster has {fix.support} < {self.min_support}"
+        return fix, None
+
     def log_likelihood(
         self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
     ) -> Update:
-        k = min(self.k, len(aerial_map))
-        fix = evidence.fixes(k, self.bandwidth)[0]
+        fix, reason = self._largest(evidence, aerial_map)
         self.last_fix = fix
-        if fix.support < self.min_support:
-            return Update(
-                None, fix, f"largest cluster has {fix.support} < {self.min_support}"
-            )
+        if reason is not None:
+            return Update(None, fix, reason)
         maha2 = mahalanobis2(particles - fix.mean, self._info)
         if self.gate is not None and maha2.min() > self.gate**2:
             return Update(
@@ -142,11 +150,9 @@ class PPF:
     ) -> Priors:
         """The fix as a Gaussian prior of covariance Σo, no kernel; the gate is
         taken against the prediction (its covariance plus Σo)."""
-        fix = evidence.fixes(self.k, self.bandwidth)[0]
-        if fix.support < self.min_support:
-            return Priors(
-                (), fix, f"largest cluster has {fix.support} < {self.min_support}"
-            )
+        fix, reason = self._largest(evidence, aerial_map)
+        if reason is not None:
+            return Priors((), fix, reason)
         if self.gate is not None:
             info = np.linalg.inv(np.asarray(predicted.cov) + self.sigma_o)
             r = (fix.mean - np.asarray(predicted.mean))[None, :]

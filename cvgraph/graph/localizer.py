@@ -104,7 +104,7 @@ class FactorGraphLocalizer:
         self._guess = [np.array(prior.mean)]
         self._pred_cov = [np.array(prior.cov)]
         self._graph = gtsam.NonlinearFactorGraph()  # prior and odometry, all steps
-        self._fix_list: list[tuple[int, PositionPrior]] = []
+        self._fix_list: list[tuple[int, PositionPrior | MixturePrior]] = []
         self._new = gtsam.NonlinearFactorGraph()
         self._new_values = gtsam.Values()
         self._stamps = gtsam.FixedLagSmootherKeyTimestampMap()
@@ -117,7 +117,7 @@ class FactorGraphLocalizer:
         self._stamps.insert((X(0), 0.0))
         self.n_fixes = 0
         self.n_outliers = 0  # fixes the GNC smoother rejected
-        if self.mode == "isam2" or (self.mode == "smoother" and self._online):
+        if self._online and self.mode != "fixed_lag":
             params = gtsam.ISAM2Params()
             params.setRelinearizeThreshold(0.01)
             self._solver = gtsam.ISAM2(params)

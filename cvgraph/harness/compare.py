@@ -20,9 +20,9 @@ from ..data.registry import resolve
 from ..errors import CvgraphError
 from ..io import atomic_dir, write_json
 from .files import trajectory_file, write_errors_csv, write_metrics_csv, write_tum
-from .methods import canonical
 from .methods import check as check_methods
-from .metrics import TrackMetrics, start_of, step_errors, track_metrics
+from .methods import spec
+from .metrics import TrackMetrics, step_errors, track_metrics
 from .scenario import evaluate, realisations, step_interval
 
 logger = logging.getLogger("cvgraph")
@@ -87,7 +87,7 @@ def run_comparison(
         raise CvgraphError(f"--runs: must be ≥ 1, got {runs}")
     if start not in ("known", "unknown", "global"):
         raise CvgraphError(f"--start: known, unknown or global, got {start!r}")
-    check_methods(methods, cfg)
+    check_methods(methods, cfg.compare.custom)
     resolved = resolve(dataset, cfg)
     if resolved.source == "kitti_imu":
         raise CvgraphError(
@@ -118,16 +118,6 @@ def run_comparison(
     return result
 
 
-def _spec(method: str, cfg) -> str:
-    """What a method label is: ``estimator:model``, ``dr`` or ``custom``."""
-    if method in cfg.compare.custom:
-        return "custom"
-    try:
-        return canonical(method)
-    except CvgraphError:
-        return "custom"  # registered from Python
-
-
 def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> dict:
     from ..evidence.report import evidence_report, split_inputs
 
@@ -147,7 +137,7 @@ def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> di
         truth, yaw, t = seq.xy, seq.yaw, seq.t
         runs_ = realisations(seq, evidence, amap, cfg, runs, start)
         step_s = step_interval(seq)
-        write_tum(tmp / "trajectories" / trajectory_file(split, ""), t, truth, yaw)
+        write_tum(tmp / "trajectories" / trajectory_file(split), t, truth, yaw)
         for method in methods:
             per_run = []
             for run in runs_:
@@ -158,7 +148,7 @@ def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> di
                     track.cov,
                     yaw,
                     track.step_s,
-                    start_of(track) if start == "global" else None,
+                    (track.started_at, track.started_m) if start == "global" else None,
                 ).as_dict()
                 per_run.append(m)
                 per_run_all.append(
@@ -200,7 +190,7 @@ def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> di
         "config": dataclasses.asdict(cfg),
         "splits": list(resolved.splits),
         "methods": list(methods),
-        "method_specs": {m: _spec(m, cfg) for m in methods},
+        "method_specs": {m: spec(m, cfg.compare.custom) for m in methods},
         "start": start,
         "evidence": quality,
         "metrics": records,

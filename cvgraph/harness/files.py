@@ -26,10 +26,11 @@ ERROR_COLUMNS = [
 ]
 
 
-def trajectory_file(split: str, method: str, run: int | None = None) -> str:
-    """The TUM file name of a method's track (``:`` of ``estimator:model``
-    becomes ``-``, which every file system takes); run None: the ground truth."""
-    if run is None:
+def trajectory_file(split: str, method: str | None = None, run: int = 0) -> str:
+    """The TUM file name of a method's track in run ``run`` (``:`` of
+    ``estimator:model`` becomes ``-``, which every file system takes); without
+    a method, the split's ground truth."""
+    if method is None:
         return f"{split}_ground_truth.tum"
     return f"{split}_{method.replace(':', '-')}_run{run}.tum"
 

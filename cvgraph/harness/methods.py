@@ -150,12 +150,19 @@ def build(name: str, cfg, amap, rng, step_s: float):
     return _standard(name, cfg, amap, rng, step_s)
 
 
-def check(names: list[str], cfg) -> list[str]:
-    """The names, each a registered, custom or ``estimator:model`` method."""
+def spec(name: str, custom=()) -> str:
+    """What a method name is: ``estimator:model``, ``dr``, or ``custom`` (one
+    registered from Python or named in ``custom``, ``compare.custom``'s
+    names); an unknown name is an error naming the known ones."""
+    if name in _REGISTRY or name in custom:
+        return "custom"
+    return canonical(name)
+
+
+def check(names: list[str], custom=()) -> None:
+    """Every name is a registered, custom or ``estimator:model`` method."""
     for name in names:
-        if name not in _REGISTRY and name not in cfg.compare.custom:
-            canonical(name)
-    return list(names)
+        spec(name, custom)
 
 
 def smoothed(name: str) -> bool:

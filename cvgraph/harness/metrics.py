@@ -101,11 +101,6 @@ def nees_values(err: np.ndarray, cov: np.ndarray) -> np.ndarray:
     return np.einsum("ti,ti->t", err, np.linalg.solve(reg, err[..., None])[..., 0])
 
 
-def start_of(track) -> tuple[int | None, float | None]:
-    """Where a globally started track converged: (step or None, metres)."""
-    return track.started_at, track.started_m
-
-
 def _start_fields(dist: np.ndarray, start) -> dict:
     if start is None:
         return {}

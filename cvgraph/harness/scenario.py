@@ -90,13 +90,7 @@ def step_interval(seq) -> float:
 def global_start(make, cfg, amap: pf.AerialMap) -> GlobalStart:
     """``make()``'s estimator behind the global start of ``cfg.start``."""
     own = settings_for(GlobalStart.__init__, cfg.start, ("make", "aerial_map", "model"))
-    # The plain mixture, whatever the mh model's kernel: a kernel's bounded
-    # loss would score a hypothesis far from every cluster almost as well as
-    # one on a cluster, and the search could not tell them apart.
-    g = cfg.graph
-    model = pf.MixtureFix(
-        pf.FixModel.from_config(g, cfg.ppf), g.hypotheses, g.null_weight, g.null_area
-    )
+    model = pf.MixtureFix.from_config(cfg.graph, cfg.ppf)
     return GlobalStart(make, amap, model, start_sigma=cfg.start.unknown_sigma, **own)
 
 

@@ -49,7 +49,7 @@ def trajectories(folder: Path, info: dict, split: str) -> list[Path]:
             ),
             alpha=0.55,
         )
-    _, gt = read_tum(folder / "trajectories" / trajectory_file(split, ""))
+    _, gt = read_tum(folder / "trajectories" / trajectory_file(split))
     ax.plot(gt[:, 0], gt[:, 1], "k-", lw=2.2, label="ground truth")
     for i, m in enumerate(info["methods"]):
         _, xy = read_tum(folder / "trajectories" / trajectory_file(split, m, 0))

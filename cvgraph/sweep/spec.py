@@ -81,10 +81,8 @@ def _method(path: Path, i: int, point: dict, base: dict) -> str:
         name = str(point.pop("method"))
     else:
         name = f"{point.pop('estimator')}:{point.pop('model')}"
-    custom = base.get("compare.custom") or {}
     try:
-        if name not in custom:
-            methods.check([name], load_config(None, []))
+        methods.check([name], base.get("compare.custom") or {})
     except CvgraphError as exc:
         raise CvgraphError(f"{path}: grids[{i}]: {exc}") from None
     return name
