@@ -210,6 +210,32 @@ class CompareConfig:
 
 
 @dataclass
+class RecordConfig:
+    """``cvgraph record airsim``: where the simulator is, the cameras, and how
+    velocity and IMU are made from the route (ComputerVision mode has no IMU)."""
+
+    host: str = "127.0.0.1"
+    port: int = 41451
+    timeout_s: float = 60.0  # per call
+    vehicle: str = "cvgraph"  # the ComputerVision vehicle of settings.json
+    ground_camera: str = "ground"
+    aerial_camera: str = "aerial"
+    ground_height: float = 1.0  # m above PlayerStart, ground camera
+    fov: int = 120  # deg, ground camera
+    ground_width: int = 256  # px, written to settings.json
+    ground_height_px: int = 128
+    altitude: float = 50.0  # m above PlayerStart, aerial camera
+    pitch: float = -50.0  # deg
+    aerial_fov: float = 90.0  # deg
+    aerial_px: int = 256
+    test_share: float = 1 / 3  # without a split column: the last third is test
+    pairing_sigma: float = 0.0  # m per axis, aerial geotag noise (off: AirSim is exact)
+    imu_rate: float = 100.0  # Hz, synthesised from the route
+    imu_noise: bool = True  # synthcity's consumer-grade noise and bias
+    seed: int = 0  # pairing and IMU noise
+
+
+@dataclass
 class Config:
     """The whole resolved configuration."""
 
@@ -227,6 +253,7 @@ class Config:
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
     ppf: PPFConfig = field(default_factory=PPFConfig)
     capf: CAPFConfig = field(default_factory=CAPFConfig)
+    record: RecordConfig = field(default_factory=RecordConfig)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (for YAML/JSON)."""

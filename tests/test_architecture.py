@@ -10,6 +10,7 @@ LAYERS = [
     "io",
     "config",
     "data",
+    "record",
     "descriptors",
     "evidence",
     "graph",

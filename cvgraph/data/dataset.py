@@ -51,6 +51,31 @@ IMU_COLUMNS = {
 }
 
 
+def pose_rows(ids, t, xy, z, yaw, split, aerial_id) -> dict[str, np.ndarray]:
+    """The columns of poses.csv (or extra_poses.csv), in the format's order."""
+    n = len(ids)
+    return {
+        "id": np.asarray(ids),
+        "t": np.asarray(t),
+        "x": xy[:, 0],
+        "y": xy[:, 1],
+        "z": np.broadcast_to(np.asarray(z, dtype=float), (n,)),
+        "yaw": np.asarray(yaw),
+        "split": np.broadcast_to(np.asarray(split), (n,)),
+        "aerial_id": np.asarray(aerial_id),
+    }
+
+
+def imu_rows(t, acc, gyro) -> dict[str, np.ndarray]:
+    """The columns of imu.csv."""
+    axes = {f"a{k}": acc[:, j] for j, k in enumerate("xyz")}
+    return {
+        "t": np.asarray(t),
+        **axes,
+        **{f"g{k}": gyro[:, j] for j, k in enumerate("xyz")},
+    }
+
+
 @dataclass(frozen=True, eq=False)
 class Imu:
     """Raw IMU in the body frame (x forward, y left, z up): m/s² and rad/s."""
@@ -264,16 +289,24 @@ def _read_poses(root: Path, name: str, origin, manifest) -> tuple[Drive, dict | 
     return seq, origin
 
 
+def png_size(head: bytes) -> tuple[int, int] | None:
+    """(width, height) from the first 24 bytes of a PNG, or None if not a PNG."""
+    if len(head) < 24 or head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
+        return None
+    width, height = struct.unpack(">II", head[16:24])
+    return width, height
+
+
 def _png_size(path: Path) -> tuple[int, int]:
     try:
         with path.open("rb") as fh:
             head = fh.read(24)
     except OSError:
         raise CvgraphError(f"{path}: image file not found") from None
-    if len(head) < 24 or head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
+    size = png_size(head)
+    if size is None:
         raise CvgraphError(f"{path}: not a readable PNG")
-    width, height = struct.unpack(">II", head[16:24])
-    return width, height
+    return size
 
 
 def check_images(paths: list[Path], width: int, height: int) -> None:

@@ -27,6 +27,7 @@ from ...io import (
     remove_leftovers,
     write_json,
 )
+from ..dataset import imu_rows, pose_rows
 from ..manifest import FORMAT_VERSION
 from ..tables import read_table, write_table
 from ..verify import record_checksums
@@ -65,7 +66,7 @@ def plan(cfg):
     return layout, make_drive(layout.graph, cfg, streams[1]), streams[2:]
 
 
-def _world(cfg):
+def world(cfg):
     """City, drive, geotags: the same for every variant of one configuration."""
     layout, drive, (city_rng, rng) = plan(cfg)
     city = build_city(layout, cfg.size_m, city_rng, cfg.roof_matches_facade)
@@ -75,55 +76,30 @@ def _world(cfg):
 
 
 def _write_base(cfg, target: Path) -> None:
-    city, drive, geotags, rng = _world(cfg)
+    city, drive, geotags, rng = world(cfg)
     with atomic_dir(target) as tmp:
         route, extra = drive.route, drive.extra
         n = len(route.t)
         vel, (t_imu, acc, gyro) = kinematics(route.t, route.xy, cfg.imu_rate, rng)
+        ids = np.arange(n)
         write_table(
             tmp / "poses.csv",
-            {
-                "id": np.arange(n),
-                "t": route.t,
-                "x": route.xy[:, 0],
-                "y": route.xy[:, 1],
-                "z": np.full(n, cfg.camera_height),
-                "yaw": route.yaw,
-                "split": drive.split,
-                "aerial_id": np.arange(n),
-            },
+            pose_rows(
+                ids, route.t, route.xy, cfg.camera_height, route.yaw, drive.split, ids
+            ),
         )
         m = len(extra.t)
         if m:
-            write_table(
-                tmp / "extra_poses.csv",
-                {
-                    "id": n + np.arange(m),
-                    "t": extra.t,
-                    "x": extra.xy[:, 0],
-                    "y": extra.xy[:, 1],
-                    "z": np.full(m, cfg.camera_height),
-                    "yaw": extra.yaw,
-                    "split": np.array(["extra"] * m),
-                    "aerial_id": n + np.arange(m),
-                },
+            ids = n + np.arange(m)
+            rows = pose_rows(
+                ids, extra.t, extra.xy, cfg.camera_height, extra.yaw, "extra", ids
             )
+            write_table(tmp / "extra_poses.csv", rows)
         write_table(
             tmp / "velocity.csv",
             {"t": route.t, "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2]},
         )
-        write_table(
-            tmp / "imu.csv",
-            {
-                "t": t_imu,
-                "ax": acc[:, 0],
-                "ay": acc[:, 1],
-                "az": acc[:, 2],
-                "gx": gyro[:, 0],
-                "gy": gyro[:, 1],
-                "gz": gyro[:, 2],
-            },
-        )
+        write_table(tmp / "imu.csv", imu_rows(t_imu, acc, gyro))
         write_table(
             tmp / "aerial.csv",
             {
@@ -167,7 +143,7 @@ def _write_base(cfg, target: Path) -> None:
 
 
 def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None:
-    city, drive, geotags, _ = _world(cfg)
+    city, drive, geotags, _ = world(cfg)
     xy = np.vstack([drive.route.xy, drive.extra.xy])
     yaw = np.r_[drive.route.yaw, drive.extra.yaw]
     ids = np.arange(len(xy))

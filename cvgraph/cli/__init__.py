@@ -6,8 +6,9 @@ import argparse
 import logging
 import sys
 
-from . import __version__
-from .errors import CvgraphError
+from .. import __version__
+from ..errors import CvgraphError
+from .data import add_dataset_commands, add_record_commands
 
 
 def _add_config_args(p: argparse.ArgumentParser) -> None:
@@ -25,103 +26,16 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
 def _cmd_config(args: argparse.Namespace) -> int:
     import yaml
 
-    from .config import load_config
+    from ..config import load_config
 
     cfg = load_config(args.config, args.overrides)
     sys.stdout.write(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
     return 0
 
 
-PAPER_ALTITUDES = (30.0, 50.0, 70.0, 90.0, 110.0)
-PAPER_FOVS = (90, 120, 150, 360)
-
-
-def _cmd_dataset_make(args: argparse.Namespace) -> int:
-    from .config import load_config
-    from .data.registry import data_root, parse_name
-    from .data.synthcity.make import ensure_synthcity
-
-    cfg = load_config(args.config, args.overrides)
-    source, _ = parse_name(args.name)
-    if source != "synthcity":
-        raise CvgraphError(f"dataset make: only synthcity is generated, not {source}")
-    ds = cfg.dataset
-    if args.all_variants:
-        fovs = list(PAPER_FOVS)
-        aerials = [(a, -50.0) for a in PAPER_ALTITUDES] + [(50.0, -90.0)]
-    else:
-        fovs, aerials = [ds.fov], [(ds.altitude, ds.pitch)]
-    path = ensure_synthcity(cfg.synthcity, fovs, aerials, data_root())
-    print(path)
-    return 0
-
-
-def _cmd_dataset_list(args: argparse.Namespace) -> int:
-    from .data.registry import SOURCES, data_root, list_local
-
-    print(f"data root: {data_root()}  (set CVGRAPH_DATA to move it)")
-    print(
-        "names: "
-        + ", ".join(f"{s}, {s}_complete, {s}_train, {s}_test" for s in SOURCES)
-    )
-    for item in list_local():
-        print(f"  {item['source']:10s} {item['path']}")
-    return 0
-
-
-def _cmd_dataset_info(args: argparse.Namespace) -> int:
-    import json
-
-    from .config import load_config
-    from .data.info import dataset_info, format_info
-
-    info = dataset_info(args.name, load_config(args.config, args.overrides))
-    print(json.dumps(info, indent=2) if args.json else format_info(info))
-    return 0
-
-
-def _cmd_dataset_verify(args: argparse.Namespace) -> int:
-    import dataclasses
-    import json
-
-    from .config import load_config
-    from .data.registry import resolve
-    from .data.verify import describe, verify
-
-    cfg = load_config(args.config, args.overrides)
-    resolved = resolve(args.name, cfg)
-    if resolved.source == "kitti_imu":
-        raise CvgraphError("verify: kitti_imu is the file the gtsam wheel ships")
-    report = verify(resolved.load())
-    if args.json:
-        print(json.dumps(dataclasses.asdict(report), indent=2, default=str))
-    if not report.ok:
-        raise CvgraphError(
-            f"verify: {len(report.problems)} problem(s) in {report.root}; the first: "
-            f"{report.problems[0]}"
-        )
-    if not args.json:
-        print(describe(report))
-    return 0
-
-
-def _cmd_dataset_show(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from .config import load_config
-    from .data.registry import resolve
-    from .plots.dataset import show
-
-    resolved = resolve(args.name, load_config(args.config, args.overrides))
-    ds = resolved.load()
-    out = Path(args.out or f"{ds.name}-overview.png")
-    print(show(ds, out, resolved.ground_variant, resolved.aerial_variant))
-    return 0
-
-
 def _resolved_dataset(args: argparse.Namespace):
-    from .config import load_config
-    from .data.registry import resolve
+    from ..config import load_config
+    from ..data.registry import resolve
 
     cfg = load_config(args.config, args.overrides)
     resolved = resolve(args.dataset, cfg)
@@ -131,7 +45,7 @@ def _resolved_dataset(args: argparse.Namespace):
 def _cmd_train(args: argparse.Namespace) -> int:
     import json
 
-    from .descriptors.pipeline import ensure_model
+    from ..descriptors.pipeline import ensure_model
 
     cfg, resolved, ds = _resolved_dataset(args)
     logging.getLogger("cvgraph").setLevel(logging.INFO)  # one line per epoch
@@ -146,7 +60,7 @@ def _cmd_train(args: argparse.Namespace) -> int:
 def _descriptors(args, cfg, resolved, ds):
     from pathlib import Path
 
-    from .descriptors.pipeline import descriptors_from_file, ensure_descriptors
+    from ..descriptors.pipeline import descriptors_from_file, ensure_descriptors
 
     if getattr(args, "descriptors", None):
         return descriptors_from_file(resolved, ds, Path(args.descriptors))
@@ -164,8 +78,8 @@ def _cmd_recall(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    from .evidence.report import format_recall, recall_json, recall_reports
-    from .plots.evidence import draw_evidence
+    from ..evidence.report import format_recall, recall_json, recall_reports
+    from ..plots.evidence import draw_evidence
 
     cfg, resolved, ds = _resolved_dataset(args)
     d = _descriptors(args, cfg, resolved, ds)
@@ -184,7 +98,7 @@ def _cmd_recall(args: argparse.Namespace) -> int:
 def _cmd_descriptors_import(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from .descriptors.pipeline import import_descriptors
+    from ..descriptors.pipeline import import_descriptors
 
     _, resolved, ds = _resolved_dataset(args)
     aerial = Path(args.aerial) if args.aerial else None
@@ -202,11 +116,11 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     from datetime import datetime
     from pathlib import Path
 
-    from .config import load_config
-    from .harness.compare import run_comparison
-    from .harness.methods import factorial
-    from .harness.report import compare_json, compare_tables
-    from .plots.compare import draw_all
+    from ..config import load_config
+    from ..harness.compare import run_comparison
+    from ..harness.methods import factorial
+    from ..harness.report import compare_json, compare_tables
+    from ..plots.compare import draw_all
 
     cfg = load_config(args.config, args.overrides)
     if args.factorial and args.methods:
@@ -239,7 +153,7 @@ def _cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
-    from .plots.compare import draw_all
+    from ..plots.compare import draw_all
 
     for path in draw_all(args.results):
         print(path)
@@ -250,9 +164,9 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    from .data.registry import data_root
-    from .sweep.run import run_sweep
-    from .sweep.spec import load_sweep
+    from ..data.registry import data_root
+    from ..sweep.run import run_sweep
+    from ..sweep.spec import load_sweep
 
     sweep = load_sweep(args.sweep)
     store = Path(args.store) if args.store else data_root() / "sweeps"
@@ -270,7 +184,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep_plot(args: argparse.Namespace) -> int:
-    from .plots.sweep import draw_sweep
+    from ..plots.sweep import draw_sweep
 
     for path in draw_sweep(args.folder):
         print(path)
@@ -290,36 +204,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_config_args(p)
     p.set_defaults(func=_cmd_config)
 
-    data = sub.add_parser("dataset", help="make, list, inspect and show datasets")
-    dsub = data.add_subparsers(dest="dataset_command", metavar="ACTION", required=True)
-    p = dsub.add_parser("make", help="generate synthcity (the configured variant)")
-    p.add_argument("name", help="synthcity")
-    p.add_argument(
-        "--all-variants",
-        action="store_true",
-        help="every altitude, pitch and FOV the paper studies",
-    )
-    _add_config_args(p)
-    p.set_defaults(func=_cmd_dataset_make)
-    p = dsub.add_parser("list", help="known names and what is on disk")
-    p.set_defaults(func=_cmd_dataset_list)
-    p = dsub.add_parser("info", help="counts per split and variant, area, path")
-    p.add_argument("name", help="a dataset name or directory")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    _add_config_args(p)
-    p.set_defaults(func=_cmd_dataset_info)
-    p = dsub.add_parser(
-        "verify", help="every file against its recorded SHA-256, every image decoded"
-    )
-    p.add_argument("name", help="a dataset name or directory")
-    p.add_argument("--json", action="store_true", help="print JSON")
-    _add_config_args(p)
-    p.set_defaults(func=_cmd_dataset_verify)
-    p = dsub.add_parser("show", help="write an overview PNG (map, drives, image pairs)")
-    p.add_argument("name", help="a dataset name or directory")
-    p.add_argument("--out", help="PNG path (default: NAME-overview.png)")
-    _add_config_args(p)
-    p.set_defaults(func=_cmd_dataset_show)
+    add_dataset_commands(sub, _add_config_args)
+    add_record_commands(sub, _add_config_args)
 
     def dataset_command(name: str, help: str, default: str) -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help)
