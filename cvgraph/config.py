@@ -236,6 +236,20 @@ class RecordConfig:
 
 
 @dataclass
+class ImporterConfig:
+    """``cvgraph dataset import``: image sizes (null keeps the source's; a
+    null height keeps the aspect) and the choices a layout leaves open."""
+
+    ground_width: int | None = 256
+    ground_height_px: int | None = None
+    aerial_px: int | None = 128
+    drive: str | None = None  # kitti-crossview: which drive (needed if several)
+    camera_height: float = 1.65  # m, KITTI's colour cameras
+    test_share: float = 1 / 3  # a drive with no test frames: the last third is test
+    cities: list[str] = field(default_factory=list)  # vigor: [] = every city
+
+
+@dataclass
 class Config:
     """The whole resolved configuration."""
 
@@ -254,6 +268,7 @@ class Config:
     ppf: PPFConfig = field(default_factory=PPFConfig)
     capf: CAPFConfig = field(default_factory=CAPFConfig)
     record: RecordConfig = field(default_factory=RecordConfig)
+    importer: ImporterConfig = field(default_factory=ImporterConfig)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain nested dict (for YAML/JSON)."""

@@ -113,6 +113,7 @@ class DescriptorEvidence:
     def fixes(
         self, k: int, bandwidth: float, backend: str = "numpy"
     ) -> tuple[Fix, ...]:
+        k = min(k, len(self.aerial_map))  # a map smaller than k: all of it
         key = (k, float(bandwidth), backend)
         if key not in self._fixes:
             idx, _ = self.top_k(k)

@@ -125,7 +125,7 @@ def add_dataset_commands(sub, config_args) -> None:
     p.add_argument("--out", help="PNG path (default: NAME-overview.png)")
     config_args(p)
     p.set_defaults(func=_cmd_dataset_show)
-    return dsub
+    add_import_command(dsub, config_args)
 
 
 # ``cvgraph record airsim`` flags and the ``record.*`` keys they set.
@@ -184,3 +184,32 @@ def add_record_commands(sub, config_args) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     config_args(p)
     p.set_defaults(func=_cmd_record_airsim)
+
+
+def _cmd_dataset_import(args: argparse.Namespace) -> int:
+    from ..config import load_config
+    from ..data.importers import read_layout, write_imported
+    from ..data.importers.writer import out_path
+    from ..data.registry import data_root
+
+    cfg = load_config(args.config, args.overrides).importer
+    imported = read_layout(args.layout, args.root, cfg)
+    out = out_path(args.out or imported.name, data_root())
+    path = write_imported(imported, out, cfg, progress=not args.quiet)
+    n = len(imported.poses["id"])
+    kind = "a drive" if imported.drive else "pairs, no drive"
+    print(f"imported {n} poses ({kind}) from {args.root} into {path}")
+    return 0
+
+
+def add_import_command(dsub, config_args) -> None:
+    """``cvgraph dataset import LAYOUT ROOT --out NAME``."""
+    from ..data.importers import LAYOUTS
+
+    p = dsub.add_parser("import", help="read a public cross-view layout")
+    p.add_argument("layout", choices=LAYOUTS)
+    p.add_argument("root", help="the layout's top folder")
+    p.add_argument("--out", help="a name (under <data root>/imports) or a folder path")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    config_args(p)
+    p.set_defaults(func=_cmd_dataset_import)

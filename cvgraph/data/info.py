@@ -39,6 +39,8 @@ def dataset_info(name: str, cfg) -> dict:
         },
         "n_aerial": {v: len(ds.aerial(v)) for v in ds.aerial_variants},
         "area_m": ds.manifest.get("area_m"),
+        "drive": ds.manifest.get("drive", True),
+        "source": ds.manifest.get("source", {}).get("layout"),
     }
 
 
@@ -54,6 +56,11 @@ def format_info(info: dict) -> str:
         )
         return "\n".join(lines)
     add("  poses: " + ", ".join(f"{k} {v}" for k, v in info["splits"].items()))
+    if not info["drive"]:
+        add(
+            f"  no drive: geotagged pairs ({info['source'] or 'imported'}) for "
+            "training and recall only; compare needs a drive"
+        )
     add(f"  ground variants: {', '.join(info['variants']['ground'])}")
     for v, n in info["n_aerial"].items():
         add(f"  aerial {v}: {n} images")

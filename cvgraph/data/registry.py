@@ -59,7 +59,9 @@ def parse_name(name: str) -> tuple[str, tuple[str, ...]]:
     if source in SOURCES and split in SPLIT_NAMES:
         return source, (split,)
     known = ", ".join([*(f"{s}[_complete|_train|_test]" for s in SOURCES), *IMU_ONLY])
-    raise CvgraphError(f"dataset '{name}': unknown name (known: {known}, or a path)")
+    raise CvgraphError(
+        f"dataset '{name}': unknown name (known: {known}, an imported name, or a path)"
+    )
 
 
 def resolve(name: str, cfg) -> Resolved:
@@ -76,7 +78,11 @@ def resolve(name: str, cfg) -> Resolved:
     if os.sep in name or path.is_dir():
         if not (path / "manifest.json").is_file():
             raise CvgraphError(f"dataset {path}: no manifest.json there")
-        return Resolved("path", EVALUATION, path, g, a)
+        return Resolved("path", EVALUATION, path, *_variants(path, g, a))
+    imported = _imported(name)
+    if imported is not None:
+        where, splits = imported
+        return Resolved("imported", splits, where, *_variants(where, g, a))
     source, splits = parse_name(name)
     if source == "synthcity":
         where = ensure_synthcity(
@@ -90,7 +96,31 @@ def resolve(name: str, cfg) -> Resolved:
             "directory there in the format of docs/dataset-format.md (manifest.json, "
             "poses.csv, aerial.csv, images), or use the built-in 'synthcity'"
         )
-    return Resolved(source, splits, where, g, a)
+    return Resolved(source, splits, where, *_variants(where, g, a))
+
+
+def _imported(name: str) -> tuple[Path, tuple[str, ...]] | None:
+    """``NAME`` or ``NAME_<split>`` of a dataset under ``<data root>/imports``."""
+    root = data_root() / "imports"
+    if (root / name / "manifest.json").is_file():
+        return root / name, EVALUATION
+    base, _, split = name.rpartition("_")
+    if split in SPLIT_NAMES and (root / base / "manifest.json").is_file():
+        return root / base, (split,)
+    return None
+
+
+def _variants(root: Path, ground: str, aerial: str) -> tuple[str, str]:
+    """The configured variants, or a dataset's only variant of a kind when it
+    lacks the configured one (a recording or an import has one of each)."""
+    from .manifest import read_manifest
+
+    manifest = read_manifest(root)
+    out = []
+    for wanted, key in ((ground, "ground_variants"), (aerial, "aerial_variants")):
+        have = list(manifest.get(key, {}))
+        out.append(have[0] if wanted not in have and len(have) == 1 else wanted)
+    return out[0], out[1]
 
 
 def list_local() -> list[dict]:
@@ -101,4 +131,6 @@ def list_local() -> list[dict]:
         out.append({"source": "synthcity", "path": str(manifest.parent)})
     if (root / "airsim" / "manifest.json").is_file():
         out.append({"source": "airsim", "path": str(root / "airsim")})
+    for manifest in sorted(root.glob("imports/*/manifest.json")):
+        out.append({"source": "imported", "path": str(manifest.parent)})
     return out

@@ -94,6 +94,12 @@ def run_comparison(
             "compare: kitti_imu has no images to match; see cvgraph.graph.imu"
         )
     ds = resolved.load()
+    if ds.manifest.get("drive") is False:
+        raise CvgraphError(
+            f"compare: {ds.root} holds geotagged pairs without a drive "
+            f"({ds.manifest.get('source', {}).get('layout', 'pairs')}); use it with "
+            "`cvgraph train` and `cvgraph recall`"
+        )
     desc = _descriptors(resolved, ds, cfg, descriptors, progress)
 
     with atomic_dir(out) as tmp:

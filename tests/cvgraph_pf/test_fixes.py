@@ -1,6 +1,7 @@
 import numpy as np
 import pytest
 
+import cvgraph_pf as pf
 from cvgraph_pf import CvgraphError, cluster_fixes, mean_shift
 from cvgraph_pf.fixes import _sklearn_mean_shift
 
@@ -69,3 +70,10 @@ def test_numpy_mean_shift_matches_scikit_learn():
 def test_bad_input_is_named(kwargs, message):
     with pytest.raises(CvgraphError, match=message):
         cluster_fixes(**kwargs)
+
+
+def test_fixes_of_a_map_smaller_than_k_use_the_whole_map(small_map):
+    ev = pf.DescriptorEvidence(small_map, np.array([1.0, 0.0, 0.0, 0.0], np.float32))
+    whole = ev.fixes(4, 20.0)
+    assert ev.fixes(20, 20.0) == whole
+    assert sorted(i for f in whole for i in f.members) == [0, 1, 2, 3]
