@@ -238,3 +238,30 @@ def test_compare_runs_every_method_on_a_recording(
     assert (res / "figures" / "error_bands_test.png").stat().st_size > 1000
     tum = list((res / "trajectories").glob("test_*_run1.tum"))
     assert len(tum) == 19
+
+
+def test_settings_only_writes_the_file_the_flags_describe(tmp_path, capsys):
+    path = tmp_path / "settings.json"
+    assert (
+        main(
+            [
+                "record",
+                "airsim",
+                "--settings-only",
+                str(path),
+                "--fov",
+                "90",
+                "--pitch",
+                "-90",
+                "--set",
+                "record.aerial_px=512",
+            ]
+        )
+        == 0
+    )
+    cams = json.loads(path.read_text())["Vehicles"]["cvgraph"]["Cameras"]
+    assert cams["ground"]["CaptureSettings"][0]["FOV_Degrees"] == 90
+    assert cams["aerial"]["Pitch"] == -90.0
+    assert cams["aerial"]["CaptureSettings"][0]["Height"] == 512
+    assert main(["record", "airsim", "--route", "r.csv"]) == 2
+    assert "give --route ROUTE.csv and --out DIR" in capsys.readouterr().err
