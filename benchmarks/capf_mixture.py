@@ -9,6 +9,14 @@ matched and divided by the prediction, and the sites become one max-mixture
 prior (weights from the basins' masses), so the graph keeps the modes apart.
 
     CVGRAPH_DATA=… PYTHONPATH=. python benchmarks/capf_mixture.py --seeds 0,1,2
+
+Measured (default city, seed 0, 5 runs; mean error m, complete / test):
+pf:capf 7.44 / 9.34, isam2:capf (the Gaussian site) 10.51 / 12.10,
+isam2:capf-mix1 45.54 / 34.06, isam2:capf-mix3 73.00 / 35.38. The basins of
+the noisy compare-all posterior are narrow, so their sites are far more
+confident than the likelihood is, and the graph follows local bumps; the
+whole-grid Gaussian site stays the graph's CAPF prior. (Stopped after seed 0:
+the verdict did not need seeds 1 and 2.)
 """
 
 from __future__ import annotations

@@ -24,12 +24,15 @@ def float_array(value: object, name: str, ndim: int | None = None) -> np.ndarray
     return arr
 
 
-def check_finite(arr: np.ndarray, name: str) -> None:
-    """Raise naming the first non-finite entry of ``arr``."""
+def check_finite(arr: np.ndarray, name: str, offset: int = 0) -> None:
+    """Raise naming the first non-finite entry of ``arr`` (a block of rows
+    starting at row ``offset`` of the array the message names)."""
     bad = ~np.isfinite(arr)
     if bad.any():
         where = tuple(int(i) for i in np.argwhere(bad)[0])
-        raise CvgraphError(f"{name}: non-finite value {arr[where]} at index {where}")
+        value = arr[where]
+        where = (where[0] + offset, *where[1:])
+        raise CvgraphError(f"{name}: non-finite value {value} at index {where}")
 
 
 def vector2(value: object, name: str) -> np.ndarray:

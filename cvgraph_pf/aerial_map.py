@@ -8,11 +8,14 @@ from scipy.spatial import cKDTree
 from ._validate import check_finite, float_array
 from .errors import CvgraphError
 
+CHUNK = 1 << 16  # rows per pass when checking and measuring the descriptors
+
 
 class AerialMap:
     """Geotags ``xy (N, 2)`` in metres and descriptors ``(N, D)``, one row per image.
 
-    Descriptors keep their floating dtype (float32 is the norm); distances are
+    Descriptors keep their floating dtype (float32 is the norm; float16 halves
+    a large map's memory and is computed in float32); distances are
     accumulated in that dtype and returned as float64. Writable inputs are
     copied; read-only ones (e.g. a read-only memory map) are used in place. A
     KD-tree over the geotags answers "which aerial image is nearest to each of
@@ -38,8 +41,7 @@ class AerialMap:
             raise CvgraphError(
                 f"AerialMap: {xy_arr.shape[0]} geotags but {desc.shape[0]} descriptors"
             )
-        check_finite(desc, "AerialMap.descriptors")
-        if desc.dtype not in (np.float32, np.float64):
+        if desc.dtype not in (np.float16, np.float32, np.float64):
             desc = desc.astype(np.float32)
         # The map never flips the caller's flags, and a caller writing to their
         # array afterwards cannot change the map: a writable array is copied,
@@ -50,9 +52,16 @@ class AerialMap:
             desc = np.array(desc, order="C")
             desc.setflags(write=False)
         self.descriptors = desc
-        self.sq_norms = np.einsum(
-            "ij,ij->i", self.descriptors, self.descriptors, dtype=np.float64
-        )
+        self.sq_norms = np.empty(len(desc))
+        for start in range(0, len(desc), CHUNK):  # a memory map is read once
+            block = desc[start : start + CHUNK]
+            check_finite(block, "AerialMap.descriptors", offset=start)
+            if block.dtype != self.compute_dtype:
+                block = block.astype(self.compute_dtype)
+            self.sq_norms[start : start + CHUNK] = np.einsum(
+                "ij,ij->i", block, block, dtype=np.float64
+            )
+        self.sq_norms.setflags(write=False)
         self._tree = cKDTree(self.xy)
 
     def __len__(self) -> int:
@@ -60,6 +69,13 @@ class AerialMap:
 
     def __repr__(self) -> str:
         return f"AerialMap(N={len(self)}, D={self.dim}, dtype={self.descriptors.dtype})"
+
+    @property
+    def compute_dtype(self) -> np.dtype:
+        """The dtype distances are computed in: the descriptors' own, or
+        float32 for float16 storage (half the memory, single-precision sums)."""
+        d = self.descriptors.dtype
+        return np.dtype(np.float32) if d == np.float16 else d
 
     @property
     def dim(self) -> int:

@@ -54,8 +54,12 @@ class DescriptorEvidence:
         q64 = q.astype(np.float64)
         self._q_sq = float(q64 @ q64)
         self.valid = bool(np.isfinite(self._q_sq))
-        self._q = np.ascontiguousarray(q, dtype=aerial_map.descriptors.dtype)
-        self._dist: np.ndarray | None = None  # NaN where not yet computed
+        self._q = np.ascontiguousarray(q, dtype=aerial_map.compute_dtype)
+        # Distances asked for so far, by sorted row: the cost of a step follows
+        # the rows it touches, not the size of the map.
+        self._rows = np.zeros(0, dtype=np.intp)
+        self._vals = np.zeros(0)
+        self._dist: np.ndarray | None = None  # every distance, once all are asked
         self._all = False
         self._top: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._fixes: dict[tuple[int, float, str], tuple[Fix, ...]] = {}
@@ -66,25 +70,30 @@ class DescriptorEvidence:
 
     def _compute(self, rows: np.ndarray | slice) -> np.ndarray:
         amap = self.aerial_map
-        dots = (amap.descriptors[rows] @ self._q).astype(np.float64)
+        block = amap.descriptors[rows]
+        if block.dtype != self._q.dtype:  # float16 storage, float32 arithmetic
+            block = block.astype(self._q.dtype)
+        dots = (block @ self._q).astype(np.float64)
         sq = amap.sq_norms[rows] + self._q_sq - 2.0 * dots
         return np.sqrt(np.clip(sq, 0.0, None))
 
     def distances(self, indices: np.ndarray) -> np.ndarray:
         self._require_valid()
         idx = np.asarray(indices, dtype=np.intp)
-        if self._dist is None:
-            self._dist = np.full(len(self.aerial_map), np.nan)
-        elif self._all:
+        if self._all:
             return self._dist[idx]
-        missing = np.isnan(self._dist[idx])
-        if missing.any():
-            # Each needed row once: a mask over the map is cheaper than np.unique.
-            need = np.zeros(len(self.aerial_map), dtype=bool)
-            need[idx[missing]] = True
-            rows = np.flatnonzero(need)
-            self._dist[rows] = self._compute(rows)
-        return self._dist[idx]
+        rows, inverse = np.unique(idx, return_inverse=True)
+        at = np.searchsorted(self._rows, rows)
+        known = at < len(self._rows)
+        known[known] = self._rows[at[known]] == rows[known]
+        if not known.all():
+            fresh = rows[~known]  # sorted and unique: each row computed once
+            rows_all = np.concatenate([self._rows, fresh])
+            order = np.argsort(rows_all, kind="stable")
+            self._rows = rows_all[order]
+            self._vals = np.concatenate([self._vals, self._compute(fresh)])[order]
+            at = np.searchsorted(self._rows, rows)
+        return self._vals[at][inverse.reshape(idx.shape)]
 
     def all_distances(self) -> np.ndarray:
         """Distances to every aerial image (computed once)."""

@@ -74,6 +74,39 @@ def test_capf_float32_descriptors_agree_with_direct_norm():
     np.testing.assert_allclose(got, want, rtol=1e-5)
 
 
+def test_distances_in_any_order_and_repeated_are_the_direct_ones():
+    """The per-step cache (sorted rows touched so far) answers duplicates,
+    any order, shapes, and rows asked again, as one pass over the map does
+    (to float32's rounding: BLAS sums a block of rows its own way)."""
+    rng = np.random.default_rng(1)
+    desc = rng.normal(size=(40, 16)).astype(np.float32)
+    amap = AerialMap(rng.uniform(0, 100, (40, 2)), desc)
+    q = rng.normal(size=16).astype(np.float32)
+    ev = DescriptorEvidence(amap, q)
+    whole = DescriptorEvidence(amap, q).all_distances()
+    for idx in ([5, 3, 5, 39], [[0, 3], [3, 17]], [], [17, 2, 2, 0, 39, 11]):
+        got = ev.distances(np.array(idx, dtype=np.intp))
+        assert got.shape == np.shape(idx)
+        np.testing.assert_allclose(got, whole[np.array(idx, dtype=np.intp)], 1e-6)
+    assert len(ev._rows) == 7  # 0, 2, 3, 5, 11, 17, 39: each computed once
+
+
+def test_a_float16_map_is_kept_in_float16_and_computed_in_float32():
+    rng = np.random.default_rng(2)
+    desc = rng.normal(size=(300, 64)).astype(np.float16)
+    desc.setflags(write=False)  # as a read-only memory map would be
+    amap = AerialMap(rng.uniform(0, 100, (300, 2)), desc)
+    assert amap.descriptors is desc and amap.compute_dtype == np.float32
+    q = rng.normal(size=64).astype(np.float32)
+    got = DescriptorEvidence(amap, q).distances(np.arange(300))
+    want = np.linalg.norm(desc.astype(np.float64) - q.astype(np.float64), axis=1)
+    np.testing.assert_allclose(got, want, rtol=1e-5)
+    bad = np.array(desc)
+    bad[70_000 % 300, 5] = np.inf
+    with pytest.raises(CvgraphError, match=r"non-finite value inf at index \(100, 5\)"):
+        AerialMap(amap.xy, bad)
+
+
 def test_capf_exact_match_is_finite_and_dominant():
     amap = AerialMap(np.array([[0.0, 0.0], [10.0, 0.0]]), np.eye(2))
     pf = ParticleFilter(amap, CAPF(), n_particles=2, rng=0)
