@@ -144,7 +144,9 @@ class TrainConfig:
 class EvidenceConfig:
     """Retrieval shared by every estimator."""
 
-    index: str = "flat-l2"  # flat-l2 | flat-ip (exact) | hnsw | ivf (approximate)
+    index: str = (
+        "flat-l2"  # flat-l2 | flat-ip (exact) | hnsw | ivf | ivf-sq8 (approximate)
+    )
     # What a split is localised against: split (its own aerial images, the
     # paper's protocol) | drive (every drive image) | drive+extra
     database: str = "split"
@@ -169,6 +171,9 @@ class GraphConfig:
     null_weight: float = 0.2
     null_area: float | None = None
     lag_s: float = 20.0  # fixed-lag window
+    # iSAM2: start afresh from the newest node's marginal every so many steps
+    # (None: never; GTSAM's update grows with the nodes held, see README)
+    window_steps: int | None = None
     gnc: bool = False  # the smoother with GNC (truncated least squares)
 
 
@@ -282,7 +287,7 @@ _CHOICES = {
     "synthcity.split": ("paper", "interleaved"),
     "synthcity.style": ("varied", "grid"),
     "train.preset": ("cpu", "paper", "tiny"),
-    "evidence.index": ("flat-l2", "flat-ip", "hnsw", "ivf"),
+    "evidence.index": ("flat-l2", "flat-ip", "hnsw", "ivf", "ivf-sq8", "hnsw-sq8"),
     "evidence.database": ("split", "drive", "drive+extra"),
     "graph.kernel": ("gm", "cauchy", "dcs", "huber", "none"),
 }

@@ -6,7 +6,11 @@ import numpy as np
 
 from ..errors import CvgraphError
 
-KINDS = ("flat-l2", "flat-ip", "hnsw", "ivf")
+KINDS = ("flat-l2", "flat-ip", "hnsw", "ivf", "ivf-sq8", "hnsw-sq8")
+CHUNK = 1 << 16  # rows cast to float32 and added at a time
+TRAIN_ROWS = 40  # ivf-sq8 trains on this many rows per list (a seeded sample)
+KMEANS_ITERATIONS = 10  # of its coarse quantiser (FAISS's default is 25)
+SQ_TRAIN_ROWS = 20_000  # hnsw-sq8: rows that set the 8-bit codes' ranges
 
 
 class AerialIndex:
@@ -14,7 +18,14 @@ class AerialIndex:
 
     ``flat-l2`` (default) and ``flat-ip`` are exact (inner product assumes unit
     descriptors, as CVM-Net's are); ``hnsw`` and ``ivf`` are approximate, for
-    aerial maps far larger than a city.
+    aerial maps far larger than a city; ``ivf-sq8`` stores each descriptor in
+    one byte per dimension (a 10⁶ × 256 map in 256 MB), with ``nlist`` lists
+    (default 2·√N) trained on a seeded sample; ``hnsw-sq8`` keeps those codes
+    in an HNSW graph (16 links, search breadth ``ef_search``), which finds the
+    neighbours that IVF's lists split apart on maps far larger than their
+    descriptors' structure (benchmarks/bench_scale.py). Descriptors of any
+    float dtype (a float16 memory map, say) are added in blocks, never copied
+    whole.
     """
 
     def __init__(
@@ -22,9 +33,10 @@ class AerialIndex:
         descriptors: np.ndarray,
         kind: str = "flat-l2",
         threads: int = 2,
-        nlist: int = 256,
+        nlist: int | None = None,
         nprobe: int = 16,
         hnsw_m: int = 32,
+        ef_search: int = 128,
     ) -> None:
         import faiss
 
@@ -32,24 +44,44 @@ class AerialIndex:
             raise CvgraphError(
                 f"evidence.index: '{kind}' is not one of {', '.join(KINDS)}"
             )
-        x = np.ascontiguousarray(descriptors, dtype=np.float32)
-        if x.ndim != 2 or len(x) == 0:
-            raise CvgraphError(f"evidence.index: descriptors of shape {x.shape}")
+        if descriptors.ndim != 2 or len(descriptors) == 0:
+            raise CvgraphError(
+                f"evidence.index: descriptors of shape {descriptors.shape}"
+            )
         faiss.omp_set_num_threads(threads)
-        d = x.shape[1]
-        self.kind, self.n = kind, len(x)
+        n, d = descriptors.shape
+        self.kind, self.n = kind, n
         if kind == "flat-l2":
             self.index = faiss.IndexFlatL2(d)
         elif kind == "flat-ip":
             self.index = faiss.IndexFlatIP(d)
         elif kind == "hnsw":
             self.index = faiss.IndexHNSWFlat(d, hnsw_m)
-        else:
+        elif kind == "ivf":
             quantizer = faiss.IndexFlatL2(d)
-            self.index = faiss.IndexIVFFlat(quantizer, d, min(nlist, len(x)))
-            self.index.train(x)
+            self.index = faiss.IndexIVFFlat(quantizer, d, min(nlist or 256, n))
+            self.index.train(_f32(descriptors))
             self.index.nprobe = nprobe
-        self.index.add(x)
+        elif kind == "hnsw-sq8":
+            self.index = faiss.IndexHNSWSQ(d, faiss.ScalarQuantizer.QT_8bit, 16)
+            self.index.hnsw.efConstruction = 40
+            self.index.hnsw.efSearch = ef_search
+            take = min(n, SQ_TRAIN_ROWS)
+            rows = np.sort(np.random.default_rng(0).choice(n, take, replace=False))
+            self.index.train(_f32(descriptors[rows]))
+        else:
+            lists = min(nlist or max(1, round(2 * np.sqrt(n))), n)
+            self._quantizer = faiss.IndexFlatL2(d)  # the index keeps no reference
+            self.index = faiss.IndexIVFScalarQuantizer(
+                self._quantizer, d, lists, faiss.ScalarQuantizer.QT_8bit
+            )
+            self.index.cp.niter = KMEANS_ITERATIONS
+            take = min(n, TRAIN_ROWS * lists)
+            rows = np.sort(np.random.default_rng(0).choice(n, take, replace=False))
+            self.index.train(_f32(descriptors[rows]))
+            self.index.nprobe = nprobe
+        for start in range(0, n, CHUNK):
+            self.index.add(_f32(descriptors[start : start + CHUNK]))
 
     def search(self, queries: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """``(indices (Q, k), L2 distances (Q, k))``, nearest first."""
@@ -61,3 +93,7 @@ class AerialIndex:
         else:
             dist = np.sqrt(np.clip(scores, 0.0, None))
         return idx.astype(np.intp), dist.astype(np.float64)
+
+
+def _f32(x: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(x, dtype=np.float32)

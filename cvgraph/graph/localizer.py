@@ -57,6 +57,7 @@ class FactorGraphLocalizer:
         gnc: bool = False,
         odometry: str = "point2",
         aerial_map: AerialMap | None = None,
+        window_steps: int | None = None,
     ) -> None:
         self.odometry = odometry
         self._nodes = node_type(odometry)
@@ -70,6 +71,11 @@ class FactorGraphLocalizer:
             )
         self.aerial_map = aerial_map
         self.lag_s, self.dt, self.gnc = lag_s, dt, gnc
+        if window_steps is not None and (
+            isinstance(window_steps, bool) or int(window_steps) < 1
+        ):
+            raise CvgraphError(f"graph.window_steps: {window_steps!r} is not ≥ 1")
+        self.window_steps = None if window_steps is None else int(window_steps)
         self._online = mode != "smoother" or getattr(
             self.model, "needs_prediction", False
         )
@@ -117,10 +123,10 @@ class FactorGraphLocalizer:
         self._stamps.insert((X(0), 0.0))
         self.n_fixes = 0
         self.n_outliers = 0  # fixes the GNC smoother rejected
+        self._anchored_at = 0  # the step the iSAM2 in use started from
+        self._frozen = gtsam.Values()  # estimates of the steps before it
         if self._online and self.mode != "fixed_lag":
-            params = gtsam.ISAM2Params()
-            params.setRelinearizeThreshold(0.01)
-            self._solver = gtsam.ISAM2(params)
+            self._solver = _new_isam2()
         elif self.mode == "fixed_lag":
             self._solver = gtsam.IncrementalFixedLagSmoother(self.lag_s)
         self._started = True
@@ -201,9 +207,35 @@ class FactorGraphLocalizer:
         self._new = gtsam.NonlinearFactorGraph()
         self._new_values = gtsam.Values()
         self._stamps = gtsam.FixedLagSmootherKeyTimestampMap()
+        if (
+            self.window_steps is not None
+            and self._online
+            and self.mode != "fixed_lag"
+            and self.t - self._anchored_at >= self.window_steps
+        ):
+            self._reanchor(key)
         self._belief_mean, self._belief_cov = np.array(mean), np.array(cov)
         reason = "batch smoother: see track()" if self.mode == "smoother" else None
         return Belief(mean, cov, fix, False, reason)
+
+    def _reanchor(self, key) -> None:
+        """Start a fresh iSAM2 from the newest node's estimate and marginal:
+        GTSAM's iSAM2 update costs grow with the nodes it holds, so on a long
+        drive ``window_steps`` bounds them (the older estimates are kept for
+        ``track``; what the new iSAM2 knows of them is that marginal)."""
+        estimate = self._solver.calculateEstimate()
+        if self._frozen.exists(X(self._anchored_at)):  # the previous anchor:
+            self._frozen.erase(X(self._anchored_at))  # this iSAM2 knew more of it
+        self._frozen.insert(estimate)
+        value = self._nodes.reader(self._solver)(key)
+        marginal = self._solver.marginalCovariance(key)
+        self._solver = _new_isam2()
+        anchor = gtsam.NonlinearFactorGraph()
+        anchor.add(self._nodes.anchor(key, value, marginal))
+        values = gtsam.Values()
+        values.insert(key, value)
+        self._solver.update(anchor, values)
+        self._anchored_at = self.t
 
     def track(self) -> list[Belief]:
         """Every node's smoothed belief, using all the evidence of the drive."""
@@ -217,7 +249,10 @@ class FactorGraphLocalizer:
         for t, prior in self._fix_list:
             graph.add(self._prior_factor(t, prior, kernel=not self.gnc))
         if self.mode == "isam2":
-            values = self._solver.calculateEstimate()
+            values = gtsam.Values(self._frozen)
+            if values.exists(X(self._anchored_at)):
+                values.erase(X(self._anchored_at))  # the newer iSAM2 holds it
+            values.insert(self._solver.calculateEstimate())
         else:
             values, graph = self._optimise(graph, initial, n_known)
         try:
@@ -258,3 +293,9 @@ class FactorGraphLocalizer:
                 inliers.add(graph.at(i))
         self.n_outliers = int((weights[n_known:] <= 0.5).sum())
         return values, inliers
+
+
+def _new_isam2() -> gtsam.ISAM2:
+    params = gtsam.ISAM2Params()
+    params.setRelinearizeThreshold(0.01)
+    return gtsam.ISAM2(params)

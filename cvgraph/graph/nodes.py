@@ -84,6 +84,10 @@ class Point2Nodes:
     def position_prior(self, key, xy: np.ndarray, noise):
         return gtsam.PriorFactorPoint2(key, xy, noise)
 
+    def anchor(self, key, value, marginal: np.ndarray):
+        """A prior holding a node at its estimate with its marginal covariance."""
+        return gtsam.PriorFactorPoint2(key, value, gaussian(marginal))
+
     def mixture_prior(self, key, mix: MixturePrior):
         return max_mixture_factor(key, mix, _point2_position, 2)
 
@@ -130,6 +134,9 @@ class Pose2Nodes:
 
     def position_prior(self, key, xy: np.ndarray, noise):
         return gtsam.PoseTranslationPrior2D(key, xy, noise)
+
+    def anchor(self, key, value, marginal: np.ndarray):
+        return gtsam.PriorFactorPose2(key, value, gaussian(marginal))
 
     def mixture_prior(self, key, mix: MixturePrior):
         return max_mixture_factor(key, mix, _pose2_position, 3)

@@ -41,12 +41,16 @@ def test_exact_faiss_search_equals_brute_force(kind):
     np.testing.assert_allclose(dist, np.sort(d, axis=1)[:, :10], atol=1e-4)
 
 
-def test_hnsw_finds_most_true_neighbours():
+@pytest.mark.parametrize(
+    "kind, dtype",
+    [("hnsw", np.float32), ("ivf-sq8", np.float16), ("hnsw-sq8", np.float16)],
+)
+def test_approximate_indexes_find_most_true_neighbours(kind, dtype):
     rng = np.random.default_rng(1)
-    db = rng.normal(size=(3000, 32)).astype(np.float32)
+    db = rng.normal(size=(3000, 32)).astype(dtype)
     q = rng.normal(size=(100, 32)).astype(np.float32)
     exact, _ = AerialIndex(db).search(q, 10)
-    approx, _ = AerialIndex(db, "hnsw").search(q, 10)
+    approx, _ = AerialIndex(db, kind, nlist=30, nprobe=20).search(q, 10)
     overlap = np.mean(
         [len(set(a) & set(b)) / 10 for a, b in zip(exact, approx, strict=True)]
     )

@@ -205,3 +205,34 @@ def test_pose2_needs_headings():
         loc.step(pf.Motion.isotropic([1.0, 0.0], 1.0), None)
     with pytest.raises(CvgraphError, match=r"graph\.odometry"):
         FactorGraphLocalizer(odometry="se3")
+
+
+def test_an_isam2_window_restarts_from_the_marginal_and_changes_little():
+    """``window_steps`` bounds what iSAM2 holds on a long drive: a window
+    longer than the drive changes nothing; a short one re-anchors and moves
+    the causal track by little; ``track`` still covers every node."""
+    from cvgraph.evidence.steps import DriveEvidence
+    from cvgraph.harness.runs import draw_runs
+    from cvgraph_pf.toy import toy_world
+
+    world = toy_world(n_steps=600, dim=64, query_noise=0.5, seed=3)
+    ev = DriveEvidence(world.aerial_map, world.queries)
+    run = draw_runs(world.truth, 1, 1.0, 4.0, seed=0)[0]
+
+    def causal(window):
+        loc = FactorGraphLocalizer("isam2", window_steps=window)
+        loc.start(run.prior)
+        out = [loc.step(None, ev[0]).mean]
+        out += [loc.step(m, ev[t]).mean for t, m in enumerate(run.motions, 1)]
+        return np.array(out), loc
+
+    whole, _ = causal(None)
+    same, _ = causal(600)
+    short, loc = causal(100)
+    np.testing.assert_array_equal(whole, same)
+    err = [np.linalg.norm(x - world.truth, axis=1).mean() for x in (whole, short)]
+    assert abs(err[1] - err[0]) < 0.05 * err[0]
+    assert not np.array_equal(whole, short)
+    assert len(loc.track()) == 600
+    with pytest.raises(CvgraphError, match="window_steps"):
+        FactorGraphLocalizer("isam2", window_steps=0)
