@@ -8,7 +8,8 @@ evidence one FAISS search for the whole drive, the measurement model each
 method's default (the graph's robust fix, the paper's CAPF and PPF). Each
 method runs the whole drive once (one run of common random numbers).
 
-    PYTHONPATH=. python benchmarks/bench_long_drive.py [--steps 50000] [--json] [--methods …]
+    PYTHONPATH=. python benchmarks/bench_long_drive.py [--steps 50000] [--json]
+    (``--methods isam2,smoother`` runs some of them)
 """
 
 from __future__ import annotations
