@@ -212,6 +212,9 @@ class CompareConfig:
     )
     # Extra estimators: name -> "module:callable" taking (cfg, aerial_map, rng).
     custom: dict[str, str] = field(default_factory=dict)
+    # Step a particle filter's runs together (same numbers, run for run; the
+    # ms/step of each run is then its share of the batch's step).
+    batch_runs: bool = True
 
 
 @dataclass

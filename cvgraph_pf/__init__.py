@@ -3,6 +3,7 @@ localisation (PPF and CAPF), standalone: numpy, scipy and scikit-learn only."""
 
 from ._config import settings_for
 from .aerial_map import AerialMap
+from .batched import BatchedFilters
 from .contract import Estimator
 from .errors import CvgraphError
 from .evidence import DescriptorEvidence, Evidence
@@ -33,6 +34,7 @@ __all__ = [
     "PPF",
     "RESAMPLERS",
     "AerialMap",
+    "BatchedFilters",
     "Belief",
     "CvgraphError",
     "DescriptorEvidence",

@@ -58,6 +58,8 @@ class RobustFix:
     def bandwidth(self) -> float:
         return self.fixes.bandwidth
 
+    per_particle = True  # runs may be weighted in one call
+
     def log_likelihood(
         self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
     ) -> Update:
@@ -171,6 +173,8 @@ class MixtureFix:
             self.kernel_width,
         )
         return mix, fix, None
+
+    per_particle = True  # runs may be weighted in one call
 
     def log_likelihood(
         self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap

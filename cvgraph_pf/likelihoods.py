@@ -120,6 +120,12 @@ class PPF:
             f"gate={self.gate})"
         )
 
+    @property
+    def per_particle(self) -> bool:
+        """Each particle's log-likelihood depends on it alone (not with a
+        gate, which looks at all of them): runs may be weighted in one call."""
+        return self.gate is None
+
     def _largest(
         self, evidence: Evidence, aerial_map: AerialMap | None
     ) -> tuple[Fix, str | None]:
@@ -200,6 +206,21 @@ class CAPF:
             log_w[near] = -np.log(np.maximum(evidence.distances(idx[near]), self.eps))
             return Update(log_w)
         return Update(-np.log(np.maximum(evidence.distances(idx), self.eps)))
+
+    def log_likelihoods(
+        self, runs: np.ndarray, evidence: Evidence, aerial_map: AerialMap
+    ) -> list[Update]:
+        """``log_likelihood`` of each run's particles ``runs (R, M, 2)``: one
+        nearest-tile lookup for all of them, then each run's distances asked
+        in run order, so every run gets what it would get alone."""
+        if self.max_reach is not None:
+            return [self.log_likelihood(p, evidence, aerial_map) for p in runs]
+        r, m = runs.shape[:2]
+        idx, _ = aerial_map.nearest(runs.reshape(r * m, 2))
+        idx = idx.reshape(r, m)
+        return [
+            Update(-np.log(np.maximum(evidence.distances(i), self.eps))) for i in idx
+        ]
 
     def priors(
         self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian

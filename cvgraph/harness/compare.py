@@ -23,7 +23,7 @@ from .files import trajectory_file, write_errors_csv, write_metrics_csv, write_t
 from .methods import check as check_methods
 from .methods import spec
 from .metrics import TrackMetrics, step_errors, track_metrics
-from .scenario import evaluate, realisations, step_interval
+from .scenario import evaluate_runs, realisations, step_interval
 
 logger = logging.getLogger("cvgraph")
 
@@ -146,8 +146,8 @@ def _compare(cfg, ds, resolved, desc, methods, runs, start, tmp, progress) -> di
         write_tum(tmp / "trajectories" / trajectory_file(split), t, truth, yaw)
         for method in methods:
             per_run = []
-            for run in runs_:
-                track = evaluate(method, cfg, amap, evidence, run, step_s, start)
+            tracks = evaluate_runs(method, cfg, amap, evidence, runs_, step_s, start)
+            for run, track in zip(runs_, tracks, strict=True):
                 m = track_metrics(
                     truth,
                     track.mean,

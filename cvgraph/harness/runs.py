@@ -81,3 +81,26 @@ def run_estimator(estimator, run: Run, evidence, smoothed: bool = False) -> Trac
         beliefs = estimator.track()
         times[-1] += time.perf_counter() - t0
     return Track.from_beliefs(beliefs, np.array(times))
+
+
+def run_batched(batch, runs: list[Run], evidence) -> list[Track]:
+    """``run_estimator`` for every run at once (a ``cvgraph_pf.BatchedFilters``
+    of one filter per run): each run's beliefs are its lone filter's; each
+    step's time is the batch's, shared equally by the runs."""
+    beliefs = [[] for _ in runs]
+    times = []
+    t0 = time.perf_counter()
+    batch.start([r.prior for r in runs])
+    for b, out in zip(
+        batch.step([None] * len(runs), evidence[0]), beliefs, strict=True
+    ):
+        out.append(b)
+    times.append(time.perf_counter() - t0)
+    for t in range(1, len(runs[0].motions) + 1):
+        t0 = time.perf_counter()
+        step = batch.step([r.motions[t - 1] for r in runs], evidence[t])
+        times.append(time.perf_counter() - t0)
+        for b, out in zip(step, beliefs, strict=True):
+            out.append(b)
+    share = np.array(times) / len(runs)
+    return [Track.from_beliefs(b, share) for b in beliefs]

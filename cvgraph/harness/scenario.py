@@ -16,7 +16,7 @@ from cvgraph_pf.global_start import GlobalStart
 
 from ..errors import CvgraphError
 from . import methods as registry
-from .runs import Run, Track, draw_runs, run_estimator
+from .runs import Run, Track, draw_runs, run_batched, run_estimator
 
 
 def realisations(
@@ -92,6 +92,44 @@ def global_start(make, cfg, amap: pf.AerialMap) -> GlobalStart:
     own = settings_for(GlobalStart.__init__, cfg.start, ("make", "aerial_map", "model"))
     model = pf.MixtureFix.from_config(cfg.graph, cfg.ppf)
     return GlobalStart(make, amap, model, start_sigma=cfg.start.unknown_sigma, **own)
+
+
+def evaluate_runs(
+    method: str,
+    cfg,
+    amap: pf.AerialMap,
+    evidence,
+    runs: list[Run],
+    step_s: float,
+    start: str = "known",
+) -> list[Track]:
+    """``evaluate`` for every run; particle filters (``compare.batch_runs``,
+    known or unknown start) step all runs together, each run's numbers
+    exactly its own (``cvgraph_pf.BatchedFilters``)."""
+    if cfg.compare.batch_runs and start != "global" and len(runs) > 1:
+        seed = zlib.crc32(registry.seed_name(method).encode())
+        filters = [
+            registry.build(
+                method,
+                cfg,
+                amap,
+                np.random.default_rng([cfg.seed, r.index, seed]),
+                step_s,
+            )
+            for r in runs
+        ]
+        if all(
+            isinstance(f, pf.ParticleFilter) and f.resample_below_ess is None
+            for f in filters
+        ):
+            for f in filters[1:]:  # one model object, as one filter would have
+                f.likelihood = filters[0].likelihood
+            tracks = run_batched(pf.BatchedFilters(filters), runs, evidence)
+            for track in tracks:
+                if not np.isfinite(track.mean).all():
+                    raise CvgraphError(f"{method}: produced a non-finite estimate")
+            return tracks
+    return [evaluate(method, cfg, amap, evidence, r, step_s, start) for r in runs]
 
 
 def evaluate(

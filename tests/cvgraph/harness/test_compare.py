@@ -229,3 +229,19 @@ def test_a_global_start_reports_how_it_converged(city, monkeypatch, capsys):
     test = next(r for r in result["per_run"] if r["split"] == "test")
     xy = read_tum(out / "trajectories" / "test_smoother-fix_run0.tum")[1]
     assert len(xy) == test["n_steps"]
+
+
+def test_batched_runs_give_every_run_its_own_numbers(city, monkeypatch, capsys):
+    """``compare.batch_runs`` (the default) steps a filter's runs together;
+    every per-step error and every metric but the step time is what the runs
+    give one after another."""
+    methods_ = ["--methods", "pf:capf,pf:ppf,pf:mh,isam2:fix"]
+    batched, out_b = _compare(city, monkeypatch, capsys, *methods_)
+    alone, out_a = _compare(
+        city, monkeypatch, capsys, *methods_, "--set", "compare.batch_runs=false"
+    )
+    assert (out_b / "errors.csv").read_bytes() == (out_a / "errors.csv").read_bytes()
+    for a, b in zip(alone["metrics"], batched["metrics"], strict=True):
+        a, b = dict(a), dict(b)
+        a.pop("step_ms"), b.pop("step_ms")
+        assert a == b

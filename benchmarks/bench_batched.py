@@ -1,0 +1,77 @@
+"""Five runs of a particle filter stepped together against one run alone.
+
+The toy world (a 2546-step wandering drive, one aerial image per pose,
+place-code descriptors, D = 256), its evidence one object per step (FAISS
+top-k for the drive), fresh for each measurement so that the one run and the
+batch each pay for what they ask; M = 200. Also checks that the batched runs'
+means equal the lone runs' bit for bit.
+
+    PYTHONPATH=. python benchmarks/bench_batched.py [--steps 2546] [--runs 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+import cvgraph_pf as pf
+from cvgraph.evidence.steps import DriveEvidence
+from cvgraph.harness.runs import draw_runs
+from cvgraph_pf.toy import toy_world
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=2546)
+    ap.add_argument("--runs", type=int, default=5)
+    args = ap.parse_args()
+    world = toy_world(n_steps=args.steps, dim=256, query_noise=0.5, seed=1)
+    runs = draw_runs(world.truth, args.runs, 1.0, 4.0, seed=0)
+
+    def filt(model, r):
+        return pf.ParticleFilter(world.aerial_map, model, 200, rng=100 + r)
+
+    print("| model | one run, ms/step | five batched, ms/step | ratio | same means |")
+    print("|---|---:|---:|---:|---|")
+    for name, model in (
+        ("capf", pf.CAPF()),
+        ("ppf", pf.PPF()),
+        ("fix", pf.RobustFix()),
+        ("mh", pf.MixtureFix()),
+    ):
+        ev = DriveEvidence(world.aerial_map, world.queries)
+        lone = []
+        for r in range(args.runs):  # runs one after another, as before batching
+            f = filt(model, r)
+            f.start(runs[r].prior)
+            t0 = time.perf_counter()
+            out = [f.step(None, ev[0])]
+            out += [f.step(m, ev[t]) for t, m in enumerate(runs[r].motions, 1)]
+            if r == 0:
+                one = time.perf_counter() - t0
+            lone.append(np.array([b.mean for b in out]))
+        ev = DriveEvidence(world.aerial_map, world.queries)
+        batch = pf.BatchedFilters([filt(model, r) for r in range(args.runs)])
+        batch.start([r.prior for r in runs])
+        t0 = time.perf_counter()
+        got = [[b.mean] for b in batch.step([None] * args.runs, ev[0])]
+        for t in range(1, args.steps):
+            step = batch.step([r.motions[t - 1] for r in runs], ev[t])
+            for r, b in enumerate(step):
+                got[r].append(b.mean)
+        both = time.perf_counter() - t0
+        same = all(
+            np.array_equal(a, np.array(b)) for a, b in zip(lone, got, strict=True)
+        )
+        n = args.steps
+        print(
+            f"| {name} | {one / n * 1e3:.3f} | {both / n * 1e3:.3f} | "
+            f"{both / one:.2f} × | {same} |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()

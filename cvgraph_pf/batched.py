@@ -1,0 +1,148 @@
+"""Several runs of one particle filter stepped together.
+
+The R runs of a comparison differ only in their odometry noise, their start
+and their own random numbers; their evidence is the same. ``BatchedFilters``
+holds the particles of every run in one ``(R, M, 2)`` array and steps them in
+lockstep: the prediction, the weight normalisation and the estimate are one
+vectorised pass, while each run draws from its own generator exactly what it
+would draw alone, and asks each step's evidence object — one per step,
+shared by the runs, as ``cvgraph compare`` shares them — in the order the
+lone runs would (run 0 first), so every run's beliefs equal its lone
+filter's, bit for bit (tested). A run whose step cannot use the evidence takes its lone filter's
+update. The likelihood weighs every run's particles in one call where the
+model's values are per particle (``per_particle``: PPF without a gate, the
+fix models) and CAPF looks up every run's nearest tiles at once
+(``CAPF.log_likelihoods``); any other model is asked once per run.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import CvgraphError
+from .evidence import as_evidence
+from .filter import ParticleFilter
+from .likelihoods import Update
+from .resampling import ess
+from .state import Belief, Gaussian, Motion
+
+
+class BatchedFilters:
+    """``filters``: R ``ParticleFilter`` of one aerial map, likelihood, particle
+    count and resampler, resampling every step (the paper's), each with its
+    own generator. ``start(priors)`` and ``step(motions, q)`` take one prior /
+    motion per run and return one ``Belief`` per run."""
+
+    def __init__(self, filters: list[ParticleFilter]) -> None:
+        if not filters:
+            raise CvgraphError("BatchedFilters: no filters")
+        first = filters[0]
+        for f in filters:
+            if not isinstance(f, ParticleFilter):
+                raise CvgraphError("BatchedFilters: every run must be a ParticleFilter")
+            same = (
+                f.aerial_map is first.aerial_map
+                and type(f.likelihood) is type(first.likelihood)
+                and repr(f.likelihood) == repr(first.likelihood)
+                and f.n_particles == first.n_particles
+                and f.resampler_name == first.resampler_name
+            )
+            if not same or f.resample_below_ess is not None:
+                raise CvgraphError(
+                    "BatchedFilters: runs must share the map, the likelihood, the "
+                    "particle count and the resampler, and resample every step"
+                )
+        self.filters = filters
+
+    def __len__(self) -> int:
+        return len(self.filters)
+
+    def start(self, priors: list[Gaussian]) -> list[Belief]:
+        beliefs = [f.start(p) for f, p in zip(self.filters, priors, strict=True)]
+        self._particles = np.stack([f._particles for f in self.filters])
+        self._log_w = np.stack([f._log_w for f in self.filters])
+        return beliefs
+
+    def step(self, motions: list[Motion | None], q: object) -> list[Belief]:
+        """One step of every run: predict, update, resample, estimate."""
+        filters, p = self.filters, self._particles
+        m = filters[0].n_particles
+        moving = [r for r, mo in enumerate(motions) if mo is not None]
+        if moving:
+            z = np.stack([filters[r].rng.standard_normal((m, 2)) for r in moving])
+            chol_t = np.stack([motions[r].chol.T for r in moving])
+            delta = np.stack([motions[r].delta for r in moving])
+            p[moving] += delta[:, None, :]
+            p[moving] += np.matmul(z, chol_t)
+        evidence = as_evidence(filters[0].aerial_map, q)
+        lls, fixes, lone = {}, {}, []
+        for r, upd in enumerate(self._updates(evidence)):  # in run order
+            got = self._usable(r, upd)
+            if got is None:
+                lone.append(r)
+            else:
+                lls[r], fixes[r] = got
+        for r in lone:  # the lone filter's own update, on this run's state
+            f = filters[r]
+            f._particles, f._log_w = p[r].copy(), self._log_w[r].copy()
+            f.update(q)
+        ok = sorted(lls)
+        if ok:
+            log_w = self._log_w[ok] + np.stack([lls[r] for r in ok])
+            top = log_w.max(axis=1)
+            w = np.exp(log_w - top[:, None])
+            log_w -= (top + np.log(w.sum(axis=1)))[:, None]
+            self._log_w[ok] = log_w
+            for i, r in enumerate(ok):
+                filters[r]._set_info(fixes[r], None, False, ess(w[i], validate=False))
+        for r, f in enumerate(filters):
+            if r in lone:
+                self._log_w[r] = f._log_w
+            idx = f._resample(np.exp(self._log_w[r]), f.rng, validate=False)
+            p[r] = p[r][idx]
+        self._log_w[:] = -np.log(m)
+        return self._estimates()
+
+    def _updates(self, evidence) -> list:
+        """Each run's likelihood update (None: no usable evidence this step):
+        one call for all runs where the model allows it, else one per run."""
+        if evidence is None or not evidence.valid:
+            return [None] * len(self.filters)
+        f, p = self.filters[0], self._particles
+        model, amap = f.likelihood, f.aerial_map
+        if callable(getattr(model, "log_likelihoods", None)):
+            return model.log_likelihoods(p, evidence, amap)
+        if getattr(model, "per_particle", False):
+            r, m = p.shape[:2]
+            upd = model.log_likelihood(p.reshape(r * m, 2), evidence, amap)
+            if upd.log_w is None:
+                return [upd] * r
+            ll = np.asarray(upd.log_w, dtype=np.float64).reshape(r, m)
+            return [Update(ll[i], upd.fix, upd.reason) for i in range(r)]
+        return [model.log_likelihood(x, evidence, amap) for x in p]
+
+    def _usable(self, r: int, upd):
+        """Run ``r``'s log-likelihood and fix, or None where its lone filter's
+        update would not weight the particles (it then runs that update)."""
+        if upd is None or upd.log_w is None:
+            return None
+        ll = np.asarray(upd.log_w, dtype=np.float64)
+        n = self.filters[r].n_particles
+        if ll.shape != (n,) or not (ll < np.inf).all():
+            return None
+        if not np.isfinite((self._log_w[r] + ll).max()):
+            return None
+        return ll, upd.fix
+
+    def _estimates(self) -> list[Belief]:
+        w = np.exp(self._log_w)
+        mean = np.matmul(w[:, None, :], self._particles)[:, 0]
+        d = self._particles - mean[:, None, :]
+        cov = np.matmul((d * w[:, :, None]).transpose(0, 2, 1), d)
+        out = []
+        for r, f in enumerate(self.filters):
+            f._particles, f._log_w = self._particles[r], self._log_w[r]
+            out.append(
+                Belief(mean[r], cov[r], f._fix, f._degenerate, f._reason, f._ess)
+            )
+        return out

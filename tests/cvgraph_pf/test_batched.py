@@ -1,0 +1,82 @@
+"""Runs stepped together give every run exactly its lone filter's beliefs."""
+
+import numpy as np
+import pytest
+
+import cvgraph_pf as pf
+from cvgraph_pf.toy import toy_world
+
+
+def _lone_and_batched(model, steps=120, runs=4, nan_at=(30,), none_at=(50,)):
+    world = toy_world(n_steps=steps, dim=32, query_noise=0.4, seed=5)
+    rng = np.random.default_rng(9)
+    motions = [world.odometry(1.0, rng) for _ in range(runs)]
+    priors = [world.prior(4.0, rng) for _ in range(runs)]
+
+    # One evidence object per step, shared by the runs, as in cvgraph compare:
+    # a step's distances are then computed once, whichever run asks first.
+    shared = [
+        None
+        if t in none_at
+        else pf.DescriptorEvidence(
+            world.aerial_map,
+            np.full(world.aerial_map.dim, np.nan, np.float32)
+            if t in nan_at
+            else world.queries[t],
+        )
+        for t in range(steps)
+    ]
+
+    def query(t):
+        return shared[t]
+
+    def filt(r):
+        return pf.ParticleFilter(world.aerial_map, model, 150, rng=10 + r)
+
+    lone = []
+    for r in range(runs):
+        f = filt(r)
+        out = [f.start(priors[r]), f.step(None, query(0))]
+        out += [f.step(motions[r][t - 1], query(t)) for t in range(1, steps)]
+        lone.append(out)
+    batch = pf.BatchedFilters([filt(r) for r in range(runs)])
+    got = [[b] for b in batch.start(priors)]
+    for t in range(steps):
+        step = batch.step(
+            [None if t == 0 else motions[r][t - 1] for r in range(runs)], query(t)
+        )
+        for r, b in enumerate(step):
+            got[r].append(b)
+    return lone, got, batch
+
+
+@pytest.mark.parametrize(
+    "model", [pf.CAPF(), pf.PPF(), pf.RobustFix(), pf.MixtureFix()], ids=repr
+)
+def test_every_run_equals_its_lone_filter_bit_for_bit(model):
+    lone, got, batch = _lone_and_batched(model)
+    for a, b in zip(lone, got, strict=True):
+        assert len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x.mean, y.mean)
+            np.testing.assert_array_equal(x.cov, y.cov)
+            assert (x.degenerate, x.reason) == (y.degenerate, y.reason)
+            assert x.ess == y.ess or (np.isnan(x.ess) and np.isnan(y.ess))
+    assert got[0][31].degenerate and "not finite" in got[0][31].reason
+    assert [f.degenerate_steps for f in batch.filters] == [1] * 4
+
+
+def test_runs_must_share_map_model_and_resampling():
+    world = toy_world(n_steps=5, dim=8, seed=0)
+    a = pf.ParticleFilter(world.aerial_map, pf.CAPF(), 50, rng=0)
+    with pytest.raises(pf.CvgraphError, match="must share"):
+        pf.BatchedFilters([a, pf.ParticleFilter(world.aerial_map, pf.PPF(), 50, rng=1)])
+    with pytest.raises(pf.CvgraphError, match="must share"):
+        pf.BatchedFilters(
+            [
+                a,
+                pf.ParticleFilter(
+                    world.aerial_map, pf.CAPF(), 50, resample_below_ess=0.5
+                ),
+            ]
+        )
