@@ -3,8 +3,9 @@
 The toy world (a 2546-step wandering drive, one aerial image per pose,
 place-code descriptors, D = 256), its evidence one object per step (FAISS
 top-k for the drive), fresh for each measurement so that the one run and the
-batch each pay for what they ask; M = 200. Also checks that the batched runs'
-means equal the lone runs' bit for bit.
+batch each pay for what they ask; M = 200; each time the least of
+``--repeats`` measurements (this machine's load moves single ones by half).
+Also checks that the batched runs' means equal the lone runs' bit for bit.
 
     PYTHONPATH=. python benchmarks/bench_batched.py [--steps 2546] [--runs 5]
 """
@@ -26,6 +27,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=2546)
     ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     world = toy_world(n_steps=args.steps, dim=256, query_noise=0.5, seed=1)
     runs = draw_runs(world.truth, args.runs, 1.0, 4.0, seed=0)
@@ -41,36 +43,48 @@ def main() -> None:
         ("fix", pf.RobustFix()),
         ("mh", pf.MixtureFix()),
     ):
-        ev = DriveEvidence(world.aerial_map, world.queries)
-        lone = []
-        for r in range(args.runs):  # runs one after another, as before batching
-            f = filt(model, r)
-            f.start(runs[r].prior)
-            t0 = time.perf_counter()
-            out = [f.step(None, ev[0])]
-            out += [f.step(m, ev[t]) for t, m in enumerate(runs[r].motions, 1)]
-            if r == 0:
-                one = time.perf_counter() - t0
-            lone.append(np.array([b.mean for b in out]))
-        ev = DriveEvidence(world.aerial_map, world.queries)
-        batch = pf.BatchedFilters([filt(model, r) for r in range(args.runs)])
-        batch.start([r.prior for r in runs])
-        t0 = time.perf_counter()
-        got = [[b.mean] for b in batch.step([None] * args.runs, ev[0])]
-        for t in range(1, args.steps):
-            step = batch.step([r.motions[t - 1] for r in runs], ev[t])
-            for r, b in enumerate(step):
-                got[r].append(b.mean)
-        both = time.perf_counter() - t0
-        same = all(
-            np.array_equal(a, np.array(b)) for a, b in zip(lone, got, strict=True)
-        )
-        n = args.steps
+        ones, boths = [], []
+        for _ in range(args.repeats):
+            one, lone = _lone(world, runs, model, filt, args.runs)
+            both, got = _batched(world, runs, model, filt, args.runs)
+            ones.append(one)
+            boths.append(both)
+        same = all(np.array_equal(a, b) for a, b in zip(lone, got, strict=True))
+        one, both, n = min(ones), min(boths), args.steps
         print(
             f"| {name} | {one / n * 1e3:.3f} | {both / n * 1e3:.3f} | "
             f"{both / one:.2f} × | {same} |",
             flush=True,
         )
+
+
+def _lone(world, runs, model, filt, n_runs):
+    """The runs one after another, as before batching: run 0's time, all means."""
+    ev = DriveEvidence(world.aerial_map, world.queries)
+    means = []
+    for r in range(n_runs):
+        f = filt(model, r)
+        f.start(runs[r].prior)
+        t0 = time.perf_counter()
+        out = [f.step(None, ev[0])]
+        out += [f.step(m, ev[t]) for t, m in enumerate(runs[r].motions, 1)]
+        if r == 0:
+            one = time.perf_counter() - t0
+        means.append(np.array([b.mean for b in out]))
+    return one, means
+
+
+def _batched(world, runs, model, filt, n_runs):
+    ev = DriveEvidence(world.aerial_map, world.queries)
+    batch = pf.BatchedFilters([filt(model, r) for r in range(n_runs)])
+    batch.start([r.prior for r in runs])
+    t0 = time.perf_counter()
+    got = [[b.mean] for b in batch.step([None] * n_runs, ev[0])]
+    for t in range(1, len(world.truth)):
+        step = batch.step([r.motions[t - 1] for r in runs], ev[t])
+        for r, b in enumerate(step):
+            got[r].append(b.mean)
+    return time.perf_counter() - t0, [np.array(g) for g in got]
 
 
 if __name__ == "__main__":

@@ -63,6 +63,7 @@ class AerialMap:
             )
         self.sq_norms.setflags(write=False)
         self._tree = cKDTree(self.xy)
+        self._cells = None  # built on the first nearest_index
 
     def __len__(self) -> int:
         return self.xy.shape[0]
@@ -86,6 +87,20 @@ class AerialMap:
         """Index of the aerial image nearest each point ``(M, 2)``, and its distance."""
         dist, idx = self._tree.query(points)
         return idx, dist
+
+    def nearest_index(self, points: np.ndarray) -> np.ndarray:
+        """Index of the aerial image nearest each point ``(M, 2)`` — what
+        ``nearest`` gives, answered by grid cells (``cvgraph_pf.nearest``):
+        a few candidates per point instead of a tree descent per point."""
+        if self._cells is None:
+            from .nearest import CellIndex
+
+            sample = self.xy[:: max(1, len(self) // 2000)]
+            k = min(2, len(self))
+            gaps = self._tree.query(sample, k=k)[0]
+            spacing = float(np.median(gaps[:, -1])) if k > 1 else 1.0
+            self._cells = CellIndex(self.xy, self._tree, max(2.0 * spacing, 1e-3))
+        return self._cells.query(points)
 
     def within(self, point: np.ndarray, radius: float) -> np.ndarray:
         """Indices of the aerial images within ``radius`` metres of ``point``."""

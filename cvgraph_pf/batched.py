@@ -8,11 +8,12 @@ vectorised pass, while each run draws from its own generator exactly what it
 would draw alone, and asks each step's evidence object — one per step,
 shared by the runs, as ``cvgraph compare`` shares them — in the order the
 lone runs would (run 0 first), so every run's beliefs equal its lone
-filter's, bit for bit (tested). A run whose step cannot use the evidence takes its lone filter's
-update. The likelihood weighs every run's particles in one call where the
-model's values are per particle (``per_particle``: PPF without a gate, the
-fix models) and CAPF looks up every run's nearest tiles at once
-(``CAPF.log_likelihoods``); any other model is asked once per run.
+filter's, bit for bit (tested). A run whose step cannot use the evidence
+takes its lone filter's update. The likelihood weighs every run's particles
+in one call where the model's values are per particle (``per_particle``:
+PPF without a gate, the fix models), and CAPF finds every run's nearest
+tiles at once (``CAPF.log_likelihoods``); any other model is asked once per
+run.
 """
 
 from __future__ import annotations

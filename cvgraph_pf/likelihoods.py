@@ -197,15 +197,16 @@ class CAPF:
     def log_likelihood(
         self, particles: np.ndarray, evidence: Evidence, aerial_map: AerialMap
     ) -> Update:
+        if self.max_reach is None:
+            idx = aerial_map.nearest_index(particles)
+            return Update(-np.log(np.maximum(evidence.distances(idx), self.eps)))
         idx, metres = aerial_map.nearest(particles)
-        if self.max_reach is not None:
-            near = metres <= self.max_reach
-            if not near.any():
-                return Update(None, None, f"no aerial image within {self.max_reach} m")
-            log_w = np.full(len(particles), -np.inf)
-            log_w[near] = -np.log(np.maximum(evidence.distances(idx[near]), self.eps))
-            return Update(log_w)
-        return Update(-np.log(np.maximum(evidence.distances(idx), self.eps)))
+        near = metres <= self.max_reach
+        if not near.any():
+            return Update(None, None, f"no aerial image within {self.max_reach} m")
+        log_w = np.full(len(particles), -np.inf)
+        log_w[near] = -np.log(np.maximum(evidence.distances(idx[near]), self.eps))
+        return Update(log_w)
 
     def log_likelihoods(
         self, runs: np.ndarray, evidence: Evidence, aerial_map: AerialMap
@@ -216,7 +217,7 @@ class CAPF:
         if self.max_reach is not None:
             return [self.log_likelihood(p, evidence, aerial_map) for p in runs]
         r, m = runs.shape[:2]
-        idx, _ = aerial_map.nearest(runs.reshape(r * m, 2))
+        idx = aerial_map.nearest_index(runs.reshape(r * m, 2))
         idx = idx.reshape(r, m)
         return [
             Update(-np.log(np.maximum(evidence.distances(i), self.eps))) for i in idx

@@ -172,3 +172,18 @@ def test_evidence_is_computed_once_and_only_where_needed(monkeypatch):
     PPF(k=20).log_likelihood(particles, ev, amap)
     PPF(k=20).log_likelihood(particles, ev, amap)
     assert computed == [needed, 500]  # one full pass for the top-k, shared
+
+
+def test_nearest_by_cells_is_the_kd_trees_answer():
+    """Grid cells with triangle-inequality candidates: the same nearest image
+    as the KD-tree for crowded, spread and far-off points."""
+    rng = np.random.default_rng(4)
+    along = np.arange(0, 400, 1.6)
+    xy = np.r_[
+        np.c_[along, np.zeros_like(along)], np.c_[np.full_like(along, 200.0), along]
+    ]
+    xy = xy + rng.uniform(-0.3, 0.3, xy.shape)
+    amap = AerialMap(xy, np.zeros((len(xy), 4), np.float32))
+    for spread in (0.5, 5.0, 40.0, 2000.0):
+        pts = xy[rng.integers(len(xy))] + rng.normal(0, spread, (500, 2))
+        np.testing.assert_array_equal(amap.nearest_index(pts), amap.nearest(pts)[0])
