@@ -148,7 +148,8 @@ class EvidenceConfig:
         "flat-l2"  # flat-l2 | flat-ip (exact) | hnsw | ivf | ivf-sq8 (approximate)
     )
     # What a split is localised against: split (its own aerial images, the
-    # paper's protocol) | drive (every drive image) | drive+extra
+    # paper's protocol) | drive (every drive image) | drive+extra | all (every
+    # aerial image of the variant: a region's map, paired with a pose or not)
     database: str = "split"
     k_max: int = 50  # top-k searched once per query for the whole drive
 
@@ -291,7 +292,7 @@ _CHOICES = {
     "synthcity.style": ("varied", "grid"),
     "train.preset": ("cpu", "paper", "tiny"),
     "evidence.index": ("flat-l2", "flat-ip", "hnsw", "ivf", "ivf-sq8", "hnsw-sq8"),
-    "evidence.database": ("split", "drive", "drive+extra"),
+    "evidence.database": ("split", "drive", "drive+extra", "all"),
     "graph.kernel": ("gm", "cauchy", "dcs", "huber", "none"),
 }
 

@@ -1,4 +1,5 @@
-"""Descriptor sets on disk (float32 npz, no pickle) and import from other tools.
+"""Descriptor sets on disk (float32 npz, no pickle; a large aerial part as a
+memory-mappable .npy beside it) and import from other tools.
 
 A set holds ``ground (T, D)`` — one row per pose of the drive, in poses.csv
 order, optionally followed by the extra poses — and ``aerial (N, D)``, one row
@@ -34,21 +35,44 @@ class Descriptors:
         return self.ground.shape[1]
 
     def save(self, path: Path) -> Path:
+        """Write the set; an aerial part of ``LARGE_AERIAL`` rows or more goes
+        to ``<path>.aerial.npy`` beside it (float16 where it came as float16),
+        which ``load_descriptors`` opens as a read-only memory map."""
+        arrays = {"ground": self.ground.astype(np.float32)}
+        if len(self.aerial) >= LARGE_AERIAL:
+            dtype = np.float16 if self.aerial.dtype == np.float16 else np.float32
+            side = aerial_file(path)
+            with atomic_file(side) as tmp, tmp.open("wb") as fh:
+                np.save(fh, np.asarray(self.aerial, dtype=dtype))
+            arrays["aerial_file"] = np.array(side.name)
+        else:
+            arrays["aerial"] = self.aerial.astype(np.float32)
         # A file object: np.savez would append ".npz" to a temporary's name.
         with atomic_file(path) as tmp, tmp.open("wb") as fh:
-            np.savez(
-                fh,
-                ground=self.ground.astype(np.float32),
-                aerial=self.aerial.astype(np.float32),
-                model=np.array(json.dumps(self.model)),
-            )
+            np.savez(fh, **arrays, model=np.array(json.dumps(self.model)))
         return path
 
 
+# Aerial sets this large are stored apart and memory-mapped, not loaded whole.
+LARGE_AERIAL = 200_000
+
+
+def aerial_file(path: Path) -> Path:
+    """Where a large set's aerial descriptors live beside ``path``."""
+    return path.with_name(path.name + ".aerial.npy")
+
+
 def load_descriptors(path: Path) -> Descriptors:
-    """A set saved by ``Descriptors.save``."""
+    """A set saved by ``Descriptors.save`` (a large aerial part memory-mapped)."""
     with np.load(path, allow_pickle=False) as f:
-        return Descriptors(f["ground"], f["aerial"], json.loads(str(f["model"])))
+        model = json.loads(str(f["model"]))
+        if "aerial" in f:
+            return Descriptors(f["ground"], f["aerial"], model)
+        side = path.with_name(str(f["aerial_file"]))
+        ground = f["ground"]
+    if not side.is_file():
+        raise CvgraphError(f"{path}: its aerial descriptors {side} are missing")
+    return Descriptors(ground, np.load(side, mmap_mode="r", allow_pickle=False), model)
 
 
 def _pick(keys: list[str], wanted: tuple[str, ...], path: Path, what: str) -> str:
@@ -76,7 +100,7 @@ def read_external(
                     f"{path}: a .npy holds one array; give --aerial FILE.npy"
                 )
             return np.load(path, allow_pickle=False), np.load(
-                aerial_path, allow_pickle=False
+                aerial_path, mmap_mode="r", allow_pickle=False
             )
         if suffix == ".npz":
             with np.load(path, allow_pickle=False) as f:
@@ -141,10 +165,11 @@ def check_against(
             raise CvgraphError(
                 f"{path}: {name} descriptors are {arr.dtype}, not floats"
             )
-        bad = ~np.isfinite(arr)
-        if bad.any():
-            row = int(np.argwhere(bad)[0][0])
-            raise CvgraphError(f"{path}: {name} descriptor row {row} is not finite")
+        for start in range(0, len(arr), 1 << 16):  # a memory map read once
+            bad = ~np.isfinite(arr[start : start + (1 << 16)])
+            if bad.any():
+                row = start + int(np.argwhere(bad)[0][0])
+                raise CvgraphError(f"{path}: {name} descriptor row {row} is not finite")
     if ground.shape[1] != aerial.shape[1]:
         raise CvgraphError(
             f"{path}: ground dimension {ground.shape[1]} != aerial {aerial.shape[1]}"
@@ -158,4 +183,6 @@ def check_against(
         raise CvgraphError(
             f"{path}: {len(aerial)} aerial descriptors for {n_aerial} aerial images"
         )
+    if len(aerial) >= LARGE_AERIAL and aerial.dtype in (np.float16, np.float32):
+        return ground[:n_drive].astype(np.float32), aerial  # kept, not copied
     return ground[:n_drive].astype(np.float32), aerial.astype(np.float32)

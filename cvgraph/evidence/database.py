@@ -3,7 +3,9 @@
 ``split`` is the paper's protocol: a split's queries against that split's own
 paired aerial images (the test drive against the test images, the complete
 drive against every drive image). ``drive`` uses every image paired with the
-drive for any split; ``drive+extra`` adds the training-only extra poses' images.
+drive for any split; ``drive+extra`` adds the training-only extra poses' images;
+``all`` is every aerial image of the variant, paired with a pose or not (a map
+of a whole region: aerial.csv may hold tiles no pose is paired with).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ import cvgraph_pf as pf
 
 from ..errors import CvgraphError
 
-DATABASES = ("split", "drive", "drive+extra")
+DATABASES = ("split", "drive", "drive+extra", "all")
 
 
 def database_rows(ds, split: str, aerial_variant: str, database: str) -> np.ndarray:
@@ -24,6 +26,8 @@ def database_rows(ds, split: str, aerial_variant: str, database: str) -> np.ndar
             f"evidence.database: '{database}' is not one of {', '.join(DATABASES)}"
         )
     aerial = ds.aerial(aerial_variant)
+    if database == "all":
+        return np.arange(len(aerial))
     seq = ds.split(split) if database == "split" else ds.drive
     ids = seq.aerial_id
     if database == "drive+extra" and ds.extra is not None:
@@ -35,6 +39,8 @@ def split_map(ds, split: str, aerial_variant: str, desc, database: str) -> pf.Ae
     """The aerial map (geotags and descriptors) a split is localised against."""
     rows = database_rows(ds, split, aerial_variant, database)
     aerial = ds.aerial(aerial_variant)
+    if np.array_equal(rows, np.arange(len(aerial))):  # the whole set: no copy,
+        return pf.AerialMap(aerial.xy, desc.aerial)  # a memory map stays one
     return pf.AerialMap(aerial.xy[rows], desc.aerial[rows])
 
 

@@ -160,3 +160,24 @@ def test_other_cities_add_every_pose_of_cities_with_their_own_seeds(
     (root / "manifest.json").write_text(json.dumps(manifest))
     with pytest.raises(CvgraphError, match="other_cities"):
         other_city_pairs(resolved, load_dataset(root), cfg)
+
+
+def test_a_large_aerial_set_is_stored_apart_and_memory_mapped(tmp_path, monkeypatch):
+    import cvgraph_pf as pf
+    from cvgraph.descriptors import store
+
+    monkeypatch.setattr(store, "LARGE_AERIAL", 10)
+    rng = np.random.default_rng(0)
+    aerial = rng.normal(size=(40, 8)).astype(np.float16)
+    d = Descriptors(rng.normal(size=(5, 8)).astype(np.float32), aerial, {"name": "x"})
+    path = d.save(tmp_path / "set.npz")
+    assert store.aerial_file(path).is_file()
+    back = load_descriptors(path)
+    assert isinstance(back.aerial, np.memmap) and back.aerial.dtype == np.float16
+    assert not back.aerial.flags.writeable and back.model == {"name": "x"}
+    np.testing.assert_array_equal(back.aerial, aerial)
+    amap = pf.AerialMap(rng.uniform(0, 9, (40, 2)), back.aerial)
+    assert np.shares_memory(amap.descriptors, back.aerial)  # in place, not loaded
+    store.aerial_file(path).unlink()
+    with pytest.raises(CvgraphError, match=r"aerial descriptors .* are missing"):
+        load_descriptors(path)

@@ -129,3 +129,19 @@ def test_a_query_without_a_fix_counts_in_the_runs_not_in_the_shares():
     assert acc.mean_bad_run == pytest.approx(2.0)  # runs of 3 and 1
     assert bad_runs(np.array([True, True, False, True])).tolist() == [2, 1]
     assert bad_runs(np.zeros(4, bool)).size == 0
+
+
+def test_the_all_database_is_every_aerial_image_paired_or_not(tmp_path):
+    from cvgraph.evidence.database import split_map
+
+    ds = load_dataset(write_line_dataset(tmp_path / "line"))
+    n = len(ds.aerial("alt50_pitch-50"))
+    rows = database_rows(ds, "test", "alt50_pitch-50", "all")
+    np.testing.assert_array_equal(rows, np.arange(n))
+    desc = SimpleNamespace(aerial=np.eye(n, 4, dtype=np.float32))
+    amap = split_map(ds, "test", "alt50_pitch-50", desc, "all")
+    assert len(amap) == n > len(database_rows(ds, "test", "alt50_pitch-50", "split"))
+    pairs = true_pairs(ds, "test", "alt50_pitch-50", "all")
+    np.testing.assert_array_equal(
+        rows[pairs], ds.aerial("alt50_pitch-50").positions(ds.split("test").aerial_id)
+    )
