@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from ..errors import CvgraphError
+from ..io import atomic_file
 
 KINDS = ("flat-l2", "flat-ip", "hnsw", "ivf", "ivf-sq8", "hnsw-sq8")
 CHUNK = 1 << 16  # rows cast to float32 and added at a time
@@ -82,6 +85,29 @@ class AerialIndex:
             self.index.nprobe = nprobe
         for start in range(0, n, CHUNK):
             self.index.add(_f32(descriptors[start : start + CHUNK]))
+
+    @classmethod
+    def cached(
+        cls, descriptors: np.ndarray, kind: str, threads: int, path: Path
+    ) -> AerialIndex:
+        """The index of ``descriptors`` from ``path`` when it holds one of
+        their size and dimension; else built and written there (atomically)."""
+        import faiss
+
+        if path.is_file():
+            try:
+                index = faiss.read_index(str(path))
+            except RuntimeError:
+                index = None  # unreadable: rebuilt below
+            if index is not None and (index.ntotal, index.d) == descriptors.shape:
+                faiss.omp_set_num_threads(threads)
+                out = cls.__new__(cls)
+                out.kind, out.n, out.index = kind, index.ntotal, index
+                return out
+        out = cls(descriptors, kind, threads)
+        with atomic_file(path) as tmp:
+            faiss.write_index(out.index, str(tmp))
+        return out
 
     def search(self, queries: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
         """``(indices (Q, k), L2 distances (Q, k))``, nearest first."""

@@ -31,8 +31,35 @@ def split_inputs(
     seq = ds.split(split)
     amap = split_map(ds, split, aerial_variant, desc, evidence_cfg.database)
     queries = desc.ground[np.isin(ds.drive.ids, seq.ids)]
-    ev = DriveEvidence(amap, queries, evidence_cfg.k_max, evidence_cfg.index)
+    cache = index_cache(ds, split, aerial_variant, desc, evidence_cfg)
+    ev = DriveEvidence(
+        amap, queries, evidence_cfg.k_max, evidence_cfg.index, index_cache=cache
+    )
     return SplitInputs(seq, amap, ev)
+
+
+def index_cache(ds, split: str, aerial_variant: str, desc, evidence_cfg):
+    """Where an approximate index of this database is kept under the data
+    root, keyed by the dataset, the descriptors' model, the rows and the
+    kind; None for the exact indexes (built in no time)."""
+    if evidence_cfg.index in ("flat-l2", "flat-ip"):
+        return None
+    import hashlib
+    import json
+
+    from ..data.registry import data_root
+    from .database import database_rows
+
+    rows = database_rows(ds, split, aerial_variant, evidence_cfg.database)
+    blob = (
+        json.dumps(
+            [str(ds.root), aerial_variant, desc.model, evidence_cfg.index],
+            sort_keys=True,
+        ).encode()
+        + np.ascontiguousarray(rows).tobytes()
+    )
+    key = hashlib.sha256(blob).hexdigest()[:16]
+    return data_root() / "indexes" / f"{evidence_cfg.index}-{key}.faiss"
 
 
 @dataclass(frozen=True, eq=False)

@@ -8,6 +8,8 @@ one comparison never repeat a search.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from cvgraph_pf import AerialMap, DescriptorEvidence
@@ -37,7 +39,8 @@ class StepEvidence(DescriptorEvidence):
 
 
 class DriveEvidence:
-    """``evidence[t]`` for queries ``(T, D)`` against ``aerial_map``."""
+    """``evidence[t]`` for queries ``(T, D)`` against ``aerial_map``
+    (``index_cache``: a file that keeps the FAISS index between runs)."""
 
     def __init__(
         self,
@@ -46,6 +49,7 @@ class DriveEvidence:
         k_max: int = 50,
         index: str = "flat-l2",
         threads: int = 2,
+        index_cache: Path | None = None,
     ) -> None:
         q = np.asarray(queries)
         if q.ndim != 2 or q.shape[1] != aerial_map.dim:
@@ -54,7 +58,12 @@ class DriveEvidence:
             )
         self.aerial_map, self.queries = aerial_map, q
         finite = np.isfinite(q).all(axis=1)
-        self.index = AerialIndex(aerial_map.descriptors, index, threads)
+        if index_cache is None:
+            self.index = AerialIndex(aerial_map.descriptors, index, threads)
+        else:  # an approximate index of a large map: built once, then read
+            self.index = AerialIndex.cached(
+                aerial_map.descriptors, index, threads, index_cache
+            )
         self.top_idx = np.zeros((len(q), min(k_max, len(aerial_map))), dtype=np.intp)
         self.top_dist = np.full(self.top_idx.shape, np.inf)
         if finite.any():

@@ -71,3 +71,21 @@ def test_drive_evidence_is_shared_and_agrees_with_the_filters_own():
     np.testing.assert_array_equal(ev[3].top_k(40)[0], ref.top_k(40)[0])  # past k_max
     assert ev[3].fixes(20, 20.0)[0].support == ref.fixes(20, 20.0)[0].support
     assert not ev[5].valid
+
+
+@pytest.mark.parametrize("kind", ["ivf-sq8", "hnsw-sq8"])
+def test_an_approximate_index_is_kept_on_disk_and_read_back(tmp_path, kind):
+    rng = np.random.default_rng(3)
+    desc = rng.normal(size=(2000, 16)).astype(np.float32)
+    amap = AerialMap(rng.uniform(0, 500, (2000, 2)), desc)
+    queries = desc[:30] + rng.normal(0, 0.2, (30, 16)).astype(np.float32)
+    path = tmp_path / "idx" / f"{kind}.faiss"
+    first = DriveEvidence(amap, queries, 10, kind, index_cache=path)
+    assert path.is_file()
+    again = DriveEvidence(amap, queries, 10, kind, index_cache=path)
+    np.testing.assert_array_equal(first.top_idx, again.top_idx)
+    np.testing.assert_array_equal(first.top_dist, again.top_dist)
+    path.write_bytes(b"not an index")  # unreadable: rebuilt and rewritten
+    rebuilt = DriveEvidence(amap, queries, 10, kind, index_cache=path)
+    np.testing.assert_array_equal(first.top_idx, rebuilt.top_idx)
+    assert path.stat().st_size > 1000
