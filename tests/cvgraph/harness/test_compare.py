@@ -245,3 +245,18 @@ def test_batched_runs_give_every_run_its_own_numbers(city, monkeypatch, capsys):
         a, b = dict(a), dict(b)
         a.pop("step_ms"), b.pop("step_ms")
         assert a == b
+
+
+def test_a_region_map_with_an_approximate_index_kept_on_disk(city, monkeypatch, capsys):
+    """``evidence.database: all`` against every tile, through ``hnsw-sq8``,
+    whose index is built once under the data root and read back after."""
+    flags = ["--methods", "pf:capf,isam2:fix", "--set", "evidence.database=all"]
+    flags += ["--set", "evidence.index=hnsw-sq8"]
+    first, _ = _compare(city, monkeypatch, capsys, *flags)
+    indexes = list((city[0] / "cache" / "indexes").glob("hnsw-sq8-*.faiss"))
+    assert len(indexes) == 1  # both splits search the same tiles
+    stamp = indexes[0].stat().st_mtime_ns
+    again, _ = _compare(city, monkeypatch, capsys, *flags)
+    assert indexes[0].stat().st_mtime_ns == stamp  # read back, not rebuilt
+    assert first["evidence"] == again["evidence"]
+    assert {e["database"] for e in first["evidence"].values()} == {"all"}
