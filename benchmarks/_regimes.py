@@ -39,3 +39,23 @@ def every_seed(
             if json_path:
                 Path(json_path).write_text(json.dumps(rows, indent=1))
     return rows
+
+
+def error_table(names: list[str], regime: str, seeds: str) -> None:
+    """Print, seed by seed, each method's mean error (complete / test) from one
+    ``compare`` of ``names`` on the ``regime`` city (5 runs, known start)."""
+    import tempfile
+
+    from cvgraph.harness.compare import run_comparison
+
+    print("| seed | " + " | ".join(names) + " |  (mean error m, complete / test)")
+    print("|---:|" + "---:|" * len(names))
+    for s in seeds.split(","):
+        cfg = regime_config(regime, int(s))
+        out = Path(tempfile.mkdtemp(prefix="cvgraph-errors-")) / "r"
+        result = run_comparison(
+            cfg, "synthcity", names, cfg.runs, "known", out, progress=False
+        )
+        by = {(r["method"], r["split"]): r["mean_error"] for r in result["metrics"]}
+        cells = [f"{by[(m, 'complete')]:.2f} / {by[(m, 'test')]:.2f}" for m in names]
+        print(f"| {s} | " + " | ".join(cells) + " |", flush=True)

@@ -10,15 +10,12 @@ Gaussian summary of the compare-all likelihood, not the estimator, is the gap.
 from __future__ import annotations
 
 import argparse
-import tempfile
-from pathlib import Path
 
 import numpy as np
-from _regimes import regime_config
+from _regimes import error_table
 
 import cvgraph_pf as pf
 from cvgraph.harness import methods
-from cvgraph.harness.compare import run_comparison
 
 
 class SiteCAPF:
@@ -51,17 +48,7 @@ def main() -> None:
     args = ap.parse_args()
     methods.register("pf:capf-site", site_filter)
     names = ["pf:capf", "pf:capf-site", "isam2:capf"]
-    print("| seed | " + " | ".join(names) + " |  (mean error m, complete / test)")
-    print("|---:|" + "---:|" * len(names))
-    for s in args.seeds.split(","):
-        cfg = regime_config("default", int(s))
-        out = Path(tempfile.mkdtemp(prefix="cvgraph-capf-")) / "r"
-        result = run_comparison(
-            cfg, "synthcity", names, cfg.runs, "known", out, progress=False
-        )
-        by = {(r["method"], r["split"]): r["mean_error"] for r in result["metrics"]}
-        cells = [f"{by[(m, 'complete')]:.2f} / {by[(m, 'test')]:.2f}" for m in names]
-        print(f"| {s} | " + " | ".join(cells) + " |", flush=True)
+    error_table(names, "default", args.seeds)
 
 
 if __name__ == "__main__":

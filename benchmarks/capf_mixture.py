@@ -22,16 +22,13 @@ the verdict did not need seeds 1 and 2.)
 from __future__ import annotations
 
 import argparse
-import tempfile
-from pathlib import Path
 
 import numpy as np
-from _regimes import regime_config
+from _regimes import error_table
 
 import cvgraph_pf as pf
 from cvgraph.graph import FactorGraphLocalizer
 from cvgraph.harness import methods
-from cvgraph.harness.compare import run_comparison
 from cvgraph_pf.priors import MixturePrior, Priors, _grid, _moments
 
 N, SPAN = 15, 3.0
@@ -142,17 +139,7 @@ def main() -> None:
     for c in args.components.split(","):
         methods.register(f"isam2:capf-mix{c}", factory("isam2", int(c)), timed=True)
         names.append(f"isam2:capf-mix{c}")
-    print("| seed | " + " | ".join(names) + " |  (mean error m, complete / test)")
-    print("|---:|" + "---:|" * len(names))
-    for s in args.seeds.split(","):
-        cfg = regime_config(args.regime, int(s))
-        out = Path(tempfile.mkdtemp(prefix="cvgraph-capfmix-")) / "r"
-        result = run_comparison(
-            cfg, "synthcity", names, cfg.runs, "known", out, progress=False
-        )
-        by = {(r["method"], r["split"]): r["mean_error"] for r in result["metrics"]}
-        cells = [f"{by[(m, 'complete')]:.2f} / {by[(m, 'test')]:.2f}" for m in names]
-        print(f"| {s} | " + " | ".join(cells) + " |", flush=True)
+    error_table(names, args.regime, args.seeds)
 
 
 if __name__ == "__main__":

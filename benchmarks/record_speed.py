@@ -14,25 +14,26 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 import tempfile
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from testdata import TINY_CITY
+
 from cvgraph.cli import main
-from cvgraph.config import SynthCityConfig, load_config
+from cvgraph.config import load_config
 from cvgraph.data.synthcity.make import plan
 from cvgraph.data.tables import write_table
 from cvgraph.record.recorder import record_airsim
 from cvgraph.record.settings import airsim_settings
 from cvgraph.record.stand_in import StandInAirSim
 
-CITY = SynthCityConfig(
-    size_m=420.0,
-    drive_poses=300,
-    test_poses=100,
-    extra_poses=60,
-    extra_min_distance=30.0,
-    pairing_sigma=0.0,
+# The CI test's city: synthcity's tiny one, 300 poses, aerial views at the pose.
+CITY = dataclasses.replace(
+    TINY_CITY, drive_poses=300, test_poses=100, pairing_sigma=0.0
 )
 SIZES = {
     "ci (32×16, 24²)": [

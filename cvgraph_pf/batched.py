@@ -9,8 +9,9 @@ would draw alone, and asks each step's evidence object — one per step,
 shared by the runs, as ``cvgraph compare`` shares them — in the order the
 lone runs would (run 0 first), so every run's beliefs equal its lone
 filter's, bit for bit (tested). A run whose step cannot use the evidence
-takes its lone filter's update. The likelihood weighs every run's particles
-in one call where the model's values are per particle (``per_particle``:
+takes its lone filter's fallback (the very checks of
+``ParticleFilter._weighed``). The likelihood weighs every run's particles in
+one call where the model's values are per particle (``per_particle``:
 PPF without a gate, the fix models), and CAPF finds every run's nearest
 tiles at once (``CAPF.log_likelihoods``); any other model is asked once per
 run.
@@ -62,7 +63,14 @@ class BatchedFilters:
         beliefs = [f.start(p) for f, p in zip(self.filters, priors, strict=True)]
         self._particles = np.stack([f._particles for f in self.filters])
         self._log_w = np.stack([f._log_w for f in self.filters])
+        self._share_state()
         return beliefs
+
+    def _share_state(self) -> None:
+        """Each filter's particles and log-weights become views of the batch's
+        rows, so whatever either side writes the other sees."""
+        for r, f in enumerate(self.filters):
+            f._particles, f._log_w = self._particles[r], self._log_w[r]
 
     def step(self, motions: list[Motion | None], q: object) -> list[Belief]:
         """One step of every run: predict, update, resample, estimate."""
@@ -76,29 +84,26 @@ class BatchedFilters:
             p[moving] += delta[:, None, :]
             p[moving] += np.matmul(z, chol_t)
         evidence = as_evidence(filters[0].aerial_map, q)
-        lls, fixes, lone = {}, {}, []
+        weighed, rows, fixes = [], [], []
         for r, upd in enumerate(self._updates(evidence)):  # in run order
-            got = self._usable(r, upd)
-            if got is None:
-                lone.append(r)
-            else:
-                lls[r], fixes[r] = got
-        for r in lone:  # the lone filter's own update, on this run's state
             f = filters[r]
-            f._particles, f._log_w = p[r].copy(), self._log_w[r].copy()
-            f.update(q)
-        ok = sorted(lls)
-        if ok:
-            log_w = self._log_w[ok] + np.stack([lls[r] for r in ok])
+            if upd is None:
+                f._without_evidence(evidence)
+                continue
+            log_w = f._weighed(upd)  # None: the run took its fallback
+            if log_w is not None:
+                weighed.append(log_w)
+                rows.append(r)
+                fixes.append(upd.fix)
+        if rows:  # the lone filter's normalisation, every run at once
+            log_w = np.stack(weighed)
             top = log_w.max(axis=1)
             w = np.exp(log_w - top[:, None])
             log_w -= (top + np.log(w.sum(axis=1)))[:, None]
-            self._log_w[ok] = log_w
-            for i, r in enumerate(ok):
-                filters[r]._set_info(fixes[r], None, False, ess(w[i], validate=False))
+            self._log_w[rows] = log_w
+            for i, r in enumerate(rows):
+                filters[r]._set_info(fixes[i], None, False, ess(w[i], validate=False))
         for r, f in enumerate(filters):
-            if r in lone:
-                self._log_w[r] = f._log_w
             idx = f._resample(np.exp(self._log_w[r]), f.rng, validate=False)
             p[r] = p[r][idx]
         self._log_w[:] = -np.log(m)
@@ -122,28 +127,12 @@ class BatchedFilters:
             return [Update(ll[i], upd.fix, upd.reason) for i in range(r)]
         return [model.log_likelihood(x, evidence, amap) for x in p]
 
-    def _usable(self, r: int, upd):
-        """Run ``r``'s log-likelihood and fix, or None where its lone filter's
-        update would not weight the particles (it then runs that update)."""
-        if upd is None or upd.log_w is None:
-            return None
-        ll = np.asarray(upd.log_w, dtype=np.float64)
-        n = self.filters[r].n_particles
-        if ll.shape != (n,) or not (ll < np.inf).all():
-            return None
-        if not np.isfinite((self._log_w[r] + ll).max()):
-            return None
-        return ll, upd.fix
-
     def _estimates(self) -> list[Belief]:
         w = np.exp(self._log_w)
         mean = np.matmul(w[:, None, :], self._particles)[:, 0]
         d = self._particles - mean[:, None, :]
         cov = np.matmul((d * w[:, :, None]).transpose(0, 2, 1), d)
-        out = []
-        for r, f in enumerate(self.filters):
-            f._particles, f._log_w = self._particles[r], self._log_w[r]
-            out.append(
-                Belief(mean[r], cov[r], f._fix, f._degenerate, f._reason, f._ess)
-            )
-        return out
+        return [
+            Belief(mean[r], cov[r], f._fix, f._degenerate, f._reason, f._ess)
+            for r, f in enumerate(self.filters)
+        ]

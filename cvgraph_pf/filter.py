@@ -198,16 +198,35 @@ class ParticleFilter:
         Evidence object; None means no evidence this step)."""
         self._require_started()
         evidence = as_evidence(self.aerial_map, q)
-        if evidence is None:
-            self._set_info(None, "no evidence", False, self._current_ess())
-            return
-        if not evidence.valid:
-            self._fallback(None, "query descriptor is not finite")
+        if self._without_evidence(evidence):
             return
         upd = self.likelihood.log_likelihood(self._particles, evidence, self.aerial_map)
+        log_w = self._weighed(upd)
+        if log_w is None:
+            return
+        top = log_w.max()
+        w = np.exp(log_w - top)
+        total = w.sum()
+        log_w -= top + np.log(total)
+        self._log_w = log_w
+        self._set_info(upd.fix, None, False, ess(w, validate=False))
+
+    def _without_evidence(self, evidence) -> bool:
+        """True (the step flagged) when there is no usable evidence to weigh by."""
+        if evidence is None:
+            self._set_info(None, "no evidence", False, self._current_ess())
+            return True
+        if not evidence.valid:
+            self._fallback(None, "query descriptor is not finite")
+            return True
+        return False
+
+    def _weighed(self, upd) -> np.ndarray | None:
+        """The unnormalised log-weights after ``upd``, or None when the step
+        keeps the prediction alone (the fallback is taken and flagged)."""
         if upd.log_w is None:
             self._fallback(upd.fix, upd.reason or "likelihood gave no weights")
-            return
+            return None
         ll = np.asarray(upd.log_w, dtype=np.float64)
         if ll.shape != (self.n_particles,):
             raise CvgraphError(
@@ -216,17 +235,12 @@ class ParticleFilter:
             )
         if not (ll < np.inf).all():  # NaN compares False too
             self._fallback(upd.fix, "non-finite log-likelihood")
-            return
+            return None
         log_w = self._log_w + ll
-        top = log_w.max()
-        if not np.isfinite(top):
+        if not np.isfinite(log_w.max()):
             self._fallback(upd.fix, "every particle weight is zero")
-            return
-        w = np.exp(log_w - top)
-        total = w.sum()
-        log_w -= top + np.log(total)
-        self._log_w = log_w
-        self._set_info(upd.fix, None, False, ess(w, validate=False))
+            return None
+        return log_w
 
     def resample(self) -> None:
         """Draw M particles by the configured scheme; weights become equal."""

@@ -190,11 +190,10 @@ def _cmd_dataset_import(args: argparse.Namespace) -> int:
     from ..config import load_config
     from ..data.importers import read_layout, write_imported
     from ..data.importers.writer import out_path
-    from ..data.registry import data_root
 
     cfg = load_config(args.config, args.overrides).importer
     imported = read_layout(args.layout, args.root, cfg)
-    out = out_path(args.out or imported.name, data_root())
+    out = out_path(args.out or imported.name)
     path = write_imported(imported, out, cfg, progress=not args.quiet)
     n = len(imported.poses["id"])
     kind = "a drive" if imported.drive else "pairs, no drive"

@@ -51,31 +51,6 @@ IMU_COLUMNS = {
 }
 
 
-def pose_rows(ids, t, xy, z, yaw, split, aerial_id) -> dict[str, np.ndarray]:
-    """The columns of poses.csv (or extra_poses.csv), in the format's order."""
-    n = len(ids)
-    return {
-        "id": np.asarray(ids),
-        "t": np.asarray(t),
-        "x": xy[:, 0],
-        "y": xy[:, 1],
-        "z": np.broadcast_to(np.asarray(z, dtype=float), (n,)),
-        "yaw": np.asarray(yaw),
-        "split": np.broadcast_to(np.asarray(split), (n,)),
-        "aerial_id": np.asarray(aerial_id),
-    }
-
-
-def imu_rows(t, acc, gyro) -> dict[str, np.ndarray]:
-    """The columns of imu.csv."""
-    axes = {f"a{k}": acc[:, j] for j, k in enumerate("xyz")}
-    return {
-        "t": np.asarray(t),
-        **axes,
-        **{f"g{k}": gyro[:, j] for j, k in enumerate("xyz")},
-    }
-
-
 @dataclass(frozen=True, eq=False)
 class Imu:
     """Raw IMU in the body frame (x forward, y left, z up): m/s² and rad/s."""
@@ -242,7 +217,8 @@ def _positions(
     raise CvgraphError(f"{path}: missing column(s) x, y (or lat, lon)")
 
 
-def _check_times(path: Path, t: np.ndarray) -> None:
+def check_times(path: Path, t: np.ndarray) -> None:
+    """Timestamps strictly increasing, or one line naming the first that is not."""
     step = np.diff(t)
     bad = np.flatnonzero(step <= 0)
     if bad.size:
@@ -264,7 +240,7 @@ def _read_poses(root: Path, name: str, origin, manifest) -> tuple[Drive, dict | 
     path = root / name
     table = read_table(path, POSE_COLUMNS, POSITION)
     xy, origin = _positions(path, table, origin)
-    _check_times(path, table["t"])
+    check_times(path, table["t"])
     _check_unique(path, table["id"], "pose id")
     allowed = SPLITS if name == "poses.csv" else ("extra",)
     bad = ~np.isin(table["split"], allowed)
@@ -364,7 +340,7 @@ def load_dataset(path: str | Path, check_image_files: bool = True) -> Dataset:
     if (root / "imu.csv").exists():
         ipath = root / "imu.csv"
         imu = read_table(ipath, IMU_COLUMNS)
-        _check_times(ipath, imu["t"])
+        check_times(ipath, imu["t"])
         drive = dataclasses.replace(
             drive,
             imu=Imu(

@@ -32,6 +32,11 @@ def data_root() -> Path:
     return Path(platformdirs.user_cache_dir("cvgraph")) / "data"
 
 
+def imports_root() -> Path:
+    """Where ``cvgraph dataset import`` puts a dataset named without a path."""
+    return data_root() / "imports"
+
+
 @dataclass(frozen=True)
 class Resolved:
     """A dataset name resolved: its source, the splits asked for, and its path."""
@@ -101,7 +106,7 @@ def resolve(name: str, cfg) -> Resolved:
 
 def _imported(name: str) -> tuple[Path, tuple[str, ...]] | None:
     """``NAME`` or ``NAME_<split>`` of a dataset under ``<data root>/imports``."""
-    root = data_root() / "imports"
+    root = imports_root()
     if (root / name / "manifest.json").is_file():
         return root / name, EVALUATION
     base, _, split = name.rpartition("_")
@@ -131,6 +136,6 @@ def list_local() -> list[dict]:
         out.append({"source": "synthcity", "path": str(manifest.parent)})
     if (root / "airsim" / "manifest.json").is_file():
         out.append({"source": "airsim", "path": str(root / "airsim")})
-    for manifest in sorted(root.glob("imports/*/manifest.json")):
+    for manifest in sorted(imports_root().glob("*/manifest.json")):
         out.append({"source": "imported", "path": str(manifest.parent)})
     return out

@@ -97,3 +97,55 @@ def write_table(path: Path, table: dict[str, np.ndarray], float_format: str = "%
         writer = csv.writer(fh)
         writer.writerow(names)
         writer.writerows(zip(*cols, strict=True))
+
+
+# The columns of the format's tables, in their order (docs/dataset-format.md).
+def pose_rows(ids, t, xy, z, yaw, split, aerial_id) -> dict[str, np.ndarray]:
+    """The columns of poses.csv (or extra_poses.csv), in the format's order."""
+    n = len(ids)
+    return {
+        "id": np.asarray(ids),
+        "t": np.asarray(t),
+        "x": xy[:, 0],
+        "y": xy[:, 1],
+        "z": np.broadcast_to(np.asarray(z, dtype=float), (n,)),
+        "yaw": np.asarray(yaw),
+        "split": np.broadcast_to(np.asarray(split), (n,)),
+        "aerial_id": np.asarray(aerial_id),
+    }
+
+
+def aerial_rows(
+    ids, position: dict, z, yaw, pitch, altitude, variant: str
+) -> dict[str, np.ndarray]:
+    """The columns of aerial.csv for one variant; ``position`` is ``{x, y}``
+    or ``{lat, lon}``, the other values arrays or one value for every row."""
+    n = len(ids)
+
+    def column(v, dtype=float):
+        return np.broadcast_to(np.asarray(v, dtype=dtype), (n,))
+
+    return {
+        "id": np.asarray(ids),
+        **position,
+        "z": column(z),
+        "yaw": column(yaw),
+        "pitch": column(pitch),
+        "altitude": column(altitude),
+        "variant": column(variant, str),
+    }
+
+
+def velocity_rows(t, vel) -> dict[str, np.ndarray]:
+    """The columns of velocity.csv: world-frame velocity ``(T, 3)`` at ``t``."""
+    return {"t": np.asarray(t), "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2]}
+
+
+def imu_rows(t, acc, gyro) -> dict[str, np.ndarray]:
+    """The columns of imu.csv."""
+    axes = {f"a{k}": acc[:, j] for j, k in enumerate("xyz")}
+    return {
+        "t": np.asarray(t),
+        **axes,
+        **{f"g{k}": gyro[:, j] for j, k in enumerate("xyz")},
+    }

@@ -35,6 +35,12 @@ def database_rows(ds, split: str, aerial_variant: str, database: str) -> np.ndar
     return aerial.positions(ids)
 
 
+def database_scope(split: str, database: str) -> str:
+    """What decides a database's rows besides the dataset and variant: the
+    split for ``split``; nothing for the others (every split shares them)."""
+    return f"{database}:{split}" if database == "split" else database
+
+
 def split_map(ds, split: str, aerial_variant: str, desc, database: str) -> pf.AerialMap:
     """The aerial map (geotags and descriptors) a split is localised against."""
     rows = database_rows(ds, split, aerial_variant, database)

@@ -87,6 +87,13 @@ class AerialIndex:
             self.index.add(_f32(descriptors[start : start + CHUNK]))
 
     @classmethod
+    def _holding(cls, index, kind: str) -> AerialIndex:
+        """An AerialIndex around an index already built (or read)."""
+        out = cls.__new__(cls)
+        out.kind, out.n, out.index = kind, index.ntotal, index
+        return out
+
+    @classmethod
     def cached(
         cls, descriptors: np.ndarray, kind: str, threads: int, path: Path
     ) -> AerialIndex:
@@ -101,9 +108,7 @@ class AerialIndex:
                 index = None  # unreadable: rebuilt below
             if index is not None and (index.ntotal, index.d) == descriptors.shape:
                 faiss.omp_set_num_threads(threads)
-                out = cls.__new__(cls)
-                out.kind, out.n, out.index = kind, index.ntotal, index
-                return out
+                return cls._holding(index, kind)
         out = cls(descriptors, kind, threads)
         with atomic_file(path) as tmp:
             faiss.write_index(out.index, str(tmp))

@@ -40,7 +40,7 @@ def split_inputs(
 
 def index_cache(ds, split: str, aerial_variant: str, desc, evidence_cfg):
     """Where an approximate index of this database is kept under the data
-    root, keyed by the dataset, the descriptors' model, the rows and the
+    root, keyed by the dataset, the descriptors' model, the database and the
     kind; None for the exact indexes (built in no time)."""
     if evidence_cfg.index in ("flat-l2", "flat-ip"):
         return None
@@ -48,17 +48,11 @@ def index_cache(ds, split: str, aerial_variant: str, desc, evidence_cfg):
     import json
 
     from ..data.registry import data_root
-    from .database import database_rows
+    from .database import database_scope
 
-    rows = database_rows(ds, split, aerial_variant, evidence_cfg.database)
-    blob = (
-        json.dumps(
-            [str(ds.root), aerial_variant, desc.model, evidence_cfg.index],
-            sort_keys=True,
-        ).encode()
-        + np.ascontiguousarray(rows).tobytes()
-    )
-    key = hashlib.sha256(blob).hexdigest()[:16]
+    scope = database_scope(split, evidence_cfg.database)
+    blob = [str(ds.root), aerial_variant, scope, desc.model, evidence_cfg.index]
+    key = hashlib.sha256(json.dumps(blob, sort_keys=True).encode()).hexdigest()[:16]
     return data_root() / "indexes" / f"{evidence_cfg.index}-{key}.faiss"
 
 

@@ -94,6 +94,18 @@ def global_start(make, cfg, amap: pf.AerialMap) -> GlobalStart:
     return GlobalStart(make, amap, model, start_sigma=cfg.start.unknown_sigma, **own)
 
 
+def _rng(method: str, cfg, run: Run) -> np.random.Generator:
+    """A method's own randomness in one run: seeded from (seed, run, method)."""
+    seed = zlib.crc32(registry.seed_name(method).encode())
+    return np.random.default_rng([cfg.seed, run.index, seed])
+
+
+def _checked(track: Track, method: str) -> Track:
+    if not np.isfinite(track.mean).all():
+        raise CvgraphError(f"{method}: produced a non-finite estimate")
+    return track
+
+
 def evaluate_runs(
     method: str,
     cfg,
@@ -103,33 +115,23 @@ def evaluate_runs(
     step_s: float,
     start: str = "known",
 ) -> list[Track]:
-    """``evaluate`` for every run; particle filters (``compare.batch_runs``,
-    known or unknown start) step all runs together, each run's numbers
-    exactly its own (``cvgraph_pf.BatchedFilters``)."""
-    if cfg.compare.batch_runs and start != "global" and len(runs) > 1:
-        seed = zlib.crc32(registry.seed_name(method).encode())
-        filters = [
-            registry.build(
-                method,
-                cfg,
-                amap,
-                np.random.default_rng([cfg.seed, r.index, seed]),
-                step_s,
-            )
-            for r in runs
-        ]
-        if all(
-            isinstance(f, pf.ParticleFilter) and f.resample_below_ess is None
-            for f in filters
-        ):
-            for f in filters[1:]:  # one model object, as one filter would have
-                f.likelihood = filters[0].likelihood
-            tracks = run_batched(pf.BatchedFilters(filters), runs, evidence)
-            for track in tracks:
-                if not np.isfinite(track.mean).all():
-                    raise CvgraphError(f"{method}: produced a non-finite estimate")
-            return tracks
-    return [evaluate(method, cfg, amap, evidence, r, step_s, start) for r in runs]
+    """``evaluate`` for every run; a particle filter's runs (``compare.batch_runs``,
+    known or unknown start, resampling every step) are stepped together, each
+    run's numbers exactly its own (``cvgraph_pf.BatchedFilters``)."""
+    batched = (
+        cfg.compare.batch_runs
+        and start != "global"
+        and len(runs) > 1
+        and registry.spec(method, cfg.compare.custom).startswith("pf:")
+        and cfg.filter.resample_below_ess is None
+    )
+    if not batched:
+        return [evaluate(method, cfg, amap, evidence, r, step_s, start) for r in runs]
+    filters = [
+        registry.build(method, cfg, amap, _rng(method, cfg, r), step_s) for r in runs
+    ]
+    tracks = run_batched(pf.BatchedFilters(filters), runs, evidence)
+    return [_checked(track, method) for track in tracks]
 
 
 def evaluate(
@@ -144,8 +146,7 @@ def evaluate(
     """One method on one run of a drive whose steps are ``step_s`` apart; its
     own randomness seeded from (seed, run, method). With ``start="global"``
     the method starts where the global start converges."""
-    seed = zlib.crc32(registry.seed_name(method).encode())
-    rng = np.random.default_rng([cfg.seed, run.index, seed])
+    rng = _rng(method, cfg, run)
 
     def make():
         return registry.build(method, cfg, amap, rng, step_s)
@@ -156,6 +157,4 @@ def evaluate(
         track = dataclasses.replace(
             track, started_at=est.converged_step, started_m=est.converged_metres
         )
-    if not np.isfinite(track.mean).all():
-        raise CvgraphError(f"{method}: produced a non-finite estimate")
-    return track
+    return _checked(track, method)

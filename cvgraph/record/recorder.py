@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from ..data.dataset import imu_rows, load_dataset, png_size, pose_rows
+from ..data.dataset import load_dataset, png_size
 from ..data.manifest import FORMAT_VERSION
 from ..data.synthcity.make import aerial_variant, ground_variant
 from ..data.synthcity.motion import IMU_NOTE, kinematics
-from ..data.tables import write_table
+from ..data.tables import aerial_rows, imu_rows, pose_rows, velocity_rows, write_table
 from ..data.verify import record_checksums, verify
 from ..errors import CvgraphError
 from ..io import atomic_file, remove_leftovers, write_json
@@ -133,15 +133,16 @@ def record_airsim(route_path, out, cfg, progress: bool = True) -> Recording:
     work = partial_dir(out)
     state = _open_partial(work, route, cfg, server)
     session = _Session(client, airsim, cfg, work)
+    geotags = route.xy + pairing_offsets(len(route), cfg)
     try:
         session.aim_cameras()
-        recorded, seconds = session.run(route, progress)
+        recorded, seconds = session.run(route, geotags, progress)
     except msgpackrpc.error.RPCError as exc:
         raise CvgraphError(
             f"AirSim at {cfg.host}:{cfg.port} failed during the recording ({exc}); "
             f"what is recorded is kept in {work}: run the same command to continue"
         ) from None
-    _finish(work, route, cfg, state, session.sizes)
+    _finish(work, route, geotags, cfg, state, session.sizes)
     (work / STATE).unlink()
     os.replace(work, out)
     rate = recorded / seconds if seconds > 0 else float("nan")
@@ -183,8 +184,10 @@ class _Session:
 
     def __init__(self, client, airsim, cfg, work: Path):
         self.client, self.airsim, self.cfg = client, airsim, cfg
-        self.ground = work / "ground" / ground_variant(cfg.fov)
-        self.aerial = work / "aerial" / aerial_variant(cfg.altitude, cfg.pitch)
+        self.folders = {
+            "ground": work / "ground" / ground_variant(cfg.fov),
+            "aerial": work / "aerial" / aerial_variant(cfg.altitude, cfg.pitch),
+        }
         self.sizes: dict[str, tuple[int, int]] = {}
 
     def aim_cameras(self) -> None:
@@ -197,22 +200,22 @@ class _Session:
             self.client.simSetCameraPose(camera, pose, c.vehicle)
             self.client.simSetCameraFov(camera, float(fov), c.vehicle)
 
-    def run(self, route: Route, progress: bool) -> tuple[int, float]:
+    def run(self, route: Route, geotags, progress: bool) -> tuple[int, float]:
+        """Grab every view not on disk yet: (poses grabbed, seconds)."""
         c = self.cfg
-        self.ground.mkdir(parents=True, exist_ok=True)
-        self.aerial.mkdir(parents=True, exist_ok=True)
-        geotags = route.xy + pairing_offsets(len(route), c)
+        have = {}
+        for kind in ("ground", "aerial"):  # one listing each, not a stat a pose
+            folder = self.folders[kind]
+            folder.mkdir(parents=True, exist_ok=True)
+            have[kind] = {int(p.stem) for p in folder.glob("*.png")}
+            if have[kind]:
+                first = self._file(kind, min(have[kind])).read_bytes()[:24]
+                self.sizes[kind] = png_size(first)
         todo = [
             i
             for i in range(len(route))
-            if not (
-                self._file("ground", i).exists() and self._file("aerial", i).exists()
-            )
+            if i not in have["ground"] or i not in have["aerial"]
         ]
-        for kind in ("ground", "aerial"):
-            done = [i for i in range(len(route)) if self._file(kind, i).exists()]
-            if done:
-                self.sizes[kind] = png_size(self._file(kind, done[0]).read_bytes()[:24])
         bar = tqdm(
             total=len(route),
             initial=len(route) - len(todo),
@@ -223,22 +226,22 @@ class _Session:
         t0 = time.perf_counter()
         for i in todo:
             yaw = float(yaw_enu_to_ned(route.yaw[i]))
-            x, y = route.xy[i]
-            self._grab("ground", i, x, y, c.ground_height, yaw, c.ground_camera)
-            gx, gy = geotags[i]
-            self._grab("aerial", i, gx, gy, c.altitude, yaw, c.aerial_camera)
+            if i not in have["ground"]:
+                x, y = route.xy[i]
+                self._grab("ground", i, x, y, c.ground_height, yaw, c.ground_camera)
+            if i not in have["aerial"]:
+                gx, gy = geotags[i]
+                self._grab("aerial", i, gx, gy, c.altitude, yaw, c.aerial_camera)
             bar.update(1)
         bar.close()
         return len(todo), time.perf_counter() - t0
 
     def _file(self, kind: str, i: int) -> Path:
-        return (self.ground if kind == "ground" else self.aerial) / f"{i:06d}.png"
+        return self.folders[kind] / f"{i:06d}.png"
 
     def _grab(self, kind, i, x, y, height, yaw_ned, camera) -> None:
         a, c = self.airsim, self.cfg
         path = self._file(kind, i)
-        if path.exists():
-            return
         xn, yn, zn = enu_to_ned(float(x), float(y), float(height))
         pose = a.Pose(a.Vector3r(xn, yn, zn), a.to_quaternion(0, 0, yaw_ned))
         self.client.simSetVehiclePose(pose, True, c.vehicle)
@@ -275,11 +278,10 @@ def pairing_offsets(n: int, cfg) -> np.ndarray:
     )
 
 
-def _finish(work: Path, route: Route, cfg, state: dict, sizes: dict) -> None:
+def _finish(work: Path, route: Route, geotags, cfg, state: dict, sizes: dict) -> None:
     """Tables, settings, manifest and checksums; then the loader's full check."""
     n = len(route)
     ids = np.arange(n)
-    geotags = route.xy + pairing_offsets(n, cfg)
     rng = np.random.default_rng([cfg.seed, 2])
     vel, (t_imu, acc, gyro) = kinematics(
         route.t, route.xy, cfg.imu_rate, rng, noisy=cfg.imu_noise
@@ -291,23 +293,12 @@ def _finish(work: Path, route: Route, cfg, state: dict, sizes: dict) -> None:
         ),
     )
     av, gv = aerial_variant(cfg.altitude, cfg.pitch), ground_variant(cfg.fov)
+    xy = {"x": geotags[:, 0], "y": geotags[:, 1]}
     write_table(
         work / "aerial.csv",
-        {
-            "id": ids,
-            "x": geotags[:, 0],
-            "y": geotags[:, 1],
-            "z": np.full(n, cfg.altitude),
-            "yaw": route.yaw,
-            "pitch": np.full(n, cfg.pitch),
-            "altitude": np.full(n, cfg.altitude),
-            "variant": np.array([av] * n),
-        },
+        aerial_rows(ids, xy, cfg.altitude, route.yaw, cfg.pitch, cfg.altitude, av),
     )
-    write_table(
-        work / "velocity.csv",
-        {"t": route.t, "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2]},
-    )
+    write_table(work / "velocity.csv", velocity_rows(route.t, vel))
     write_table(work / "imu.csv", imu_rows(t_imu, acc, gyro))
     (gw, gh), (aw, ah) = sizes["ground"], sizes["aerial"]
     used = dataclasses.replace(cfg, ground_width=gw, ground_height_px=gh, aerial_px=aw)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.dataset import SPLITS
+from ..data.dataset import SPLITS, check_times
 from ..data.tables import read_table
 from ..errors import CvgraphError
 
@@ -58,13 +58,7 @@ def read_route(path: str | Path, test_share: float = 1 / 3) -> Route:
     t, n = table["t"], len(table["t"])
     if n < 2:
         raise CvgraphError(f"{path}: a route needs at least 2 poses, found {n}")
-    step = np.diff(t)
-    if (step <= 0).any():
-        i = int(np.flatnonzero(step <= 0)[0])
-        raise CvgraphError(
-            f"{path} line {i + 3}, column 't': {t[i + 1]} does not come after "
-            f"{t[i]} (times must increase)"
-        )
+    check_times(path, t)
     xy = np.c_[table["x"], table["y"]]
     yaw = table["yaw"] if "yaw" in table else heading_along(xy)
     if "split" in table:

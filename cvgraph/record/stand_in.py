@@ -45,6 +45,7 @@ class StandInAirSim:
         fail_after: int | None = None,
     ):
         self.city, self.delay_s, self.fail_after = city, delay_s, fail_after
+        self._prefiltered: dict[float, np.ndarray] = {}  # colour map per sampling
         self.cameras = {
             key: dict(spec) for key, spec in camera_captures(settings).items()
         }
@@ -144,7 +145,10 @@ class StandInAirSim:
             )[0]
         else:
             aerial = _aerial(z, pitch, fov, max(w, h))
-            ground = _prefiltered(self.city, z, fov, max(w, h))
+            key = round(aerial.metres_per_px, 9)
+            if key not in self._prefiltered:  # per city, so per stand-in
+                self._prefiltered[key] = prefiltered(self.city.colour, key)
+            ground = self._prefiltered[key]
             img = aerial.render(self.city, ground, np.array([x, y]), yaw)
             if (w, h) != img.shape[1::-1]:
                 img = cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
@@ -185,17 +189,6 @@ def _ground(fov: float, width: int, height: int, z: float) -> GroundCamera:
 @cache
 def _aerial(altitude: float, pitch: float, fov: float, size: int) -> AerialCamera:
     return AerialCamera(altitude, pitch, fov, size)
-
-
-_PREFILTERED: dict = {}
-
-
-def _prefiltered(city, altitude: float, fov: float, size: int) -> np.ndarray:
-    key = (id(city), round(altitude, 3), round(fov, 3), size)
-    if key not in _PREFILTERED:
-        metres_px = 2 * altitude * math.tan(math.radians(fov) / 2) / size
-        _PREFILTERED[key] = prefiltered(city.colour, metres_px)
-    return _PREFILTERED[key]
 
 
 class _Server(socketserver.ThreadingTCPServer):

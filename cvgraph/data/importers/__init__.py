@@ -12,7 +12,7 @@ line before anything is written) and hands an ``Imported`` to the writer.
 
 from __future__ import annotations
 
-from .writer import Imported, imports_root, write_imported
+from .writer import Imported, write_imported
 
 LAYOUTS = ("kitti-crossview", "vigor", "cvusa")
 
@@ -38,4 +38,4 @@ def read_layout(layout: str, root, cfg) -> Imported:
     )
 
 
-__all__ = ["LAYOUTS", "Imported", "imports_root", "read_layout", "write_imported"]
+__all__ = ["LAYOUTS", "Imported", "read_layout", "write_imported"]

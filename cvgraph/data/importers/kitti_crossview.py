@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import CvgraphError
+from ..tables import velocity_rows
 from .writer import Imported, tile_rows
 
 SPLIT_FILES = {
@@ -189,7 +190,7 @@ def read_kitti_crossview(root, cfg) -> Imported:
     }
     tiles = tile_rows({"lat": oxts[:, LAT], "lon": oxts[:, LON]}, "satmap")
     fov = _fov(root / "raw_data" / date / "calib_cam_to_cam.txt")
-    velocity = {"t": t, "vx": oxts[:, VE], "vy": oxts[:, VN], "vz": oxts[:, VU]}
+    velocity = velocity_rows(t, oxts[:, [VE, VN, VU]])  # east, north, up
     imu = (t, oxts[:, [AX, AY, AZ]], oxts[:, [WX, WY, WZ]])
     sources = {
         "id": ids,

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import CvgraphError
+from ..geo import latlon_to_local
 from .writer import Imported, tile_rows
 
 CITY_SPACING_M = 1_000_000.0
@@ -51,16 +52,6 @@ def _sat_latlon(name: str, where: str) -> tuple[float, float]:
         ) from None
 
 
-def _local(lat: np.ndarray, lon: np.ndarray, origin: tuple[float, float]) -> np.ndarray:
-    import utm
-
-    ox, oy, zone, letter = utm.from_latlon(*origin)
-    x, y, _, _ = utm.from_latlon(
-        lat, lon, force_zone_number=zone, force_zone_letter=letter
-    )
-    return np.c_[x - ox, y - oy]
-
-
 def read_vigor(root, cfg) -> Imported:
     """Parse the cities of ``root`` (``cfg.cities``, or every city with splits)."""
     root = Path(root)
@@ -71,7 +62,9 @@ def read_vigor(root, cfg) -> Imported:
     if not cities:
         raise CvgraphError(f"{split_root}: no city folders")
     pano_rows, sat_rows, semi, notes = [], [], [], {}
+    pose_xy, sat_xy = [], []
     for c, city in enumerate(cities):
+        first_pano, first_sat = len(pano_rows), len(sat_rows)
         sat_list = split_root / city / "satellite_list.txt"
         if not sat_list.is_file():
             raise CvgraphError(f"{sat_list}: file not found")
@@ -102,37 +95,20 @@ def read_vigor(root, cfg) -> Imported:
                     (city, parts[0], *_pano_latlon(parts[0], where), split)
                 )
                 semi.append([index[t] for t in tiles])
-        first = next((r for r in pano_rows if r[0] == city), None)
-        if first is None:
+        if len(pano_rows) == first_pano:
             raise CvgraphError(f"{split_root / city}: no panoramas in its split files")
-        notes[city] = {
-            "origin": {"lat": first[2], "lon": first[3]},
-            "x_offset_m": c * CITY_SPACING_M,
-        }
-    n, m = len(pano_rows), len(sat_rows)
-    pose_xy = np.zeros((n, 2))
-    sat_xy = np.zeros((m, 2))
-    for city, note in notes.items():
-        origin = (note["origin"]["lat"], note["origin"]["lon"])
-        offset = np.array([note["x_offset_m"], 0.0])
-        p = np.array([i for i, r in enumerate(pano_rows) if r[0] == city])
-        s = np.array([i for i, r in enumerate(sat_rows) if r[0] == city])
-        pose_xy[p] = (
-            _local(
-                np.array([pano_rows[i][2] for i in p]),
-                np.array([pano_rows[i][3] for i in p]),
-                origin,
-            )
-            + offset
-        )
-        sat_xy[s] = (
-            _local(
-                np.array([sat_rows[i][2] for i in s]),
-                np.array([sat_rows[i][3] for i in s]),
-                origin,
-            )
-            + offset
-        )
+        # The city's own metric frame: UTM metres from its first panorama,
+        # shifted along x past the cities before it.
+        panos, city_sats = pano_rows[first_pano:], sat_rows[first_sat:]
+        origin = {"lat": panos[0][2], "lon": panos[0][3]}
+        offset = np.array([c * CITY_SPACING_M, 0.0])
+        for rows, out in ((panos, pose_xy), (city_sats, sat_xy)):
+            lat, lon = np.array([r[2] for r in rows]), np.array([r[3] for r in rows])
+            xy, _ = latlon_to_local(lat, lon, origin, split_root / city)
+            out.append(xy + offset)
+        notes[city] = {"origin": origin, "x_offset_m": c * CITY_SPACING_M}
+    n = len(pano_rows)
+    pose_xy, sat_xy = np.concatenate(pose_xy), np.concatenate(sat_xy)
     ground = [root / r[0] / "panorama" / r[1] for r in pano_rows]
     aerial = [root / r[0] / "satellite" / r[1] for r in sat_rows]
     for path in (*ground, *aerial):

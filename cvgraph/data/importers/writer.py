@@ -14,9 +14,11 @@ from tqdm import tqdm
 
 from ...errors import CvgraphError
 from ...io import atomic_dir, write_json
-from ..dataset import imu_rows, load_dataset
+from ..dataset import load_dataset
+from ..geo import latlon_to_local
 from ..manifest import FORMAT_VERSION
-from ..tables import write_table
+from ..registry import imports_root
+from ..tables import aerial_rows, imu_rows, write_table
 from ..verify import record_checksums
 
 logger = logging.getLogger("cvgraph")
@@ -55,26 +57,13 @@ def tile_rows(position: dict, variant: str) -> dict[str, np.ndarray]:
     """aerial.csv's columns for north-up top-down tiles (satellite or map
     tiles: pitch −90°, no altitude) at ``position`` ({x, y} or {lat, lon})."""
     n = len(next(iter(position.values())))
-    return {
-        "id": np.arange(n),
-        **position,
-        "z": np.zeros(n),
-        "yaw": np.full(n, np.pi / 2),  # north up
-        "pitch": np.full(n, -90.0),
-        "altitude": np.zeros(n),
-        "variant": np.array([variant] * n),
-    }
+    return aerial_rows(np.arange(n), position, 0.0, np.pi / 2, -90.0, 0.0, variant)
 
 
-def imports_root(data_root: Path) -> Path:
-    """Where imports named without a path go: ``<data root>/imports``."""
-    return Path(data_root) / "imports"
-
-
-def out_path(name: str, data_root: Path) -> Path:
-    """``--out``: a bare name goes under ``imports_root``; a path stays a path."""
+def out_path(name: str) -> Path:
+    """``--out``: a bare name goes under ``imports_root()``; a path stays a path."""
     p = Path(name).expanduser()
-    return p if ("/" in name or p.is_absolute()) else imports_root(data_root) / name
+    return p if ("/" in name or p.is_absolute()) else imports_root() / name
 
 
 def write_imported(imp: Imported, out: Path, cfg, progress: bool = True) -> Path:
@@ -112,10 +101,14 @@ def write_imported(imp: Imported, out: Path, cfg, progress: bool = True) -> Path
         for name, table in imp.tables.items():
             write_table(tmp / name, table)
         split = np.asarray(imp.poses["split"])
+        origin = None
+        if latlon:  # the loader's own default: UTM metres from the first pose
+            lat, lon = imp.poses["lat"], imp.poses["lon"]
+            _, origin = latlon_to_local(lat, lon, None, tmp / "poses.csv")
         manifest = {
             "format_version": FORMAT_VERSION,
             "name": out.name,
-            "frame": {"units": "m", "axes": "x east, y north, z up", "origin": None},
+            "frame": {"units": "m", "axes": "x east, y north, z up", "origin": origin},
             "drive": imp.drive,
             "ground_variants": {
                 imp.ground_variant: {
@@ -146,10 +139,7 @@ def write_imported(imp: Imported, out: Path, cfg, progress: bool = True) -> Path
             tmp / "aerial" / imp.aerial_variant,
         ):
             record_checksums(folder)
-        ds = load_dataset(tmp)
-        if ds.origin is not None:
-            manifest["frame"]["origin"] = ds.origin
-            write_json(tmp / "manifest.json", manifest)
+        load_dataset(tmp)  # every check the loader makes, before it is published
     return out
 
 

@@ -27,9 +27,15 @@ from ...io import (
     remove_leftovers,
     write_json,
 )
-from ..dataset import imu_rows, pose_rows
 from ..manifest import FORMAT_VERSION
-from ..tables import read_table, write_table
+from ..tables import (
+    aerial_rows,
+    imu_rows,
+    pose_rows,
+    read_table,
+    velocity_rows,
+    write_table,
+)
 from ..verify import record_checksums
 from .city import build_city
 from .drive import make_drive
@@ -95,10 +101,7 @@ def _write_base(cfg, target: Path) -> None:
                 ids, extra.t, extra.xy, cfg.camera_height, extra.yaw, "extra", ids
             )
             write_table(tmp / "extra_poses.csv", rows)
-        write_table(
-            tmp / "velocity.csv",
-            {"t": route.t, "vx": vel[:, 0], "vy": vel[:, 1], "vz": vel[:, 2]},
-        )
+        write_table(tmp / "velocity.csv", velocity_rows(route.t, vel))
         write_table(tmp / "imu.csv", imu_rows(t_imu, acc, gyro))
         write_table(
             tmp / "aerial.csv",
@@ -176,9 +179,7 @@ def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None
             cam = AerialCamera(
                 spec["altitude_m"], spec["pitch_deg"], spec["fov_deg"], spec["width"]
             )
-            metres_px = 2 * spec["altitude_m"] * np.tan(np.radians(spec["fov_deg"]) / 2)
-            metres_px /= spec["width"]
-            ground = prefiltered(city.colour, metres_px)
+            ground = prefiltered(city.colour, cam.metres_per_px)
             for i in ids:
                 save(i, cam.render(city, ground, geotags[i], yaw[i]))
                 bar.update(1)
@@ -275,16 +276,9 @@ def _append_aerial_rows(target: Path, name: str, spec: dict) -> None:
         "variant": str,
     }
     old = read_table(path, cols, allow_empty=True)
-    new = {
-        "id": np.arange(n),
-        "x": geo["xy"][:, 0],
-        "y": geo["xy"][:, 1],
-        "z": np.full(n, float(spec["altitude_m"])),
-        "yaw": geo["yaw"],
-        "pitch": np.full(n, float(spec["pitch_deg"])),
-        "altitude": np.full(n, float(spec["altitude_m"])),
-        "variant": np.array([name] * n),
-    }
+    alt = float(spec["altitude_m"])
+    xy = {"x": geo["xy"][:, 0], "y": geo["xy"][:, 1]}
+    new = aerial_rows(np.arange(n), xy, alt, geo["yaw"], spec["pitch_deg"], alt, name)
     table = {k: np.concatenate([old[k], new[k]]) for k in cols}  # widens strings
     with atomic_file(path) as tmp:
         write_table(tmp, table)

@@ -135,6 +135,12 @@ class AerialCamera:
         self.altitude, self.pitch, self.fov, self.size = altitude, pitch, fov, size
         self.focal = (size / 2) / np.tan(np.radians(fov) / 2)
 
+    @property
+    def metres_per_px(self) -> float:
+        """The ground sampling of the image's centre row when looking straight
+        down: what ``prefiltered`` should blur the colour map to."""
+        return 2 * self.altitude * np.tan(np.radians(self.fov) / 2) / self.size
+
     def rays(self, yaw: float) -> np.ndarray:
         """World directions ``(size², 3)`` of the pixels, row by row."""
         p = np.radians(self.pitch)
