@@ -25,7 +25,7 @@ from .errors import CvgraphError
 from .evidence import as_evidence
 from .filter import ParticleFilter
 from .likelihoods import Update
-from .resampling import ess
+from .resampling import ess, sus, sus_rows
 from .state import Belief, Gaussian, Motion
 
 
@@ -55,6 +55,7 @@ class BatchedFilters:
                     "particle count and the resampler, and resample every step"
                 )
         self.filters = filters
+        self._sus = first._resample is sus  # systematic is the same scheme
 
     def __len__(self) -> int:
         return len(self.filters)
@@ -84,8 +85,37 @@ class BatchedFilters:
             p[moving] += delta[:, None, :]
             p[moving] += np.matmul(z, chol_t)
         evidence = as_evidence(filters[0].aerial_map, q)
+        log_w, rows, fixes = self._weigh(evidence, self._updates(evidence))
+        if rows:  # the lone filter's normalisation, every run at once
+            top = log_w.max(axis=1)
+            w = np.exp(log_w - top[:, None])
+            log_w -= (top + np.log(w.sum(axis=1)))[:, None]
+            self._log_w[rows] = log_w
+            for i, r in enumerate(rows):
+                filters[r]._set_info(fixes[i], None, False, ess(w[i], validate=False))
+        if self._sus:
+            idx = sus_rows(np.exp(self._log_w), [f.rng for f in filters])
+            p[:] = np.take_along_axis(p, idx[:, :, None], axis=1)
+        else:
+            for r, f in enumerate(filters):
+                idx = f._resample(np.exp(self._log_w[r]), f.rng, validate=False)
+                p[r] = p[r][idx]
+        self._log_w[:] = -np.log(m)
+        return self._estimates()
+
+    def _weigh(self, evidence, updates: list) -> tuple[np.ndarray, list, list]:
+        """The unnormalised log-weights ``(len(rows), M)`` of the runs ``rows``
+        whose update can be used, and their fixes; every other run takes its
+        lone filter's fallback (``ParticleFilter._weighed``'s very checks)."""
+        filters = self.filters
+        if all(u is not None and u.log_w is not None for u in updates):
+            ll = np.stack([np.asarray(u.log_w, dtype=np.float64) for u in updates])
+            if ll.shape == self._log_w.shape and (ll < np.inf).all():
+                log_w = self._log_w + ll
+                if np.isfinite(log_w.max(axis=1)).all():  # the common step
+                    return log_w, list(range(len(filters))), [u.fix for u in updates]
         weighed, rows, fixes = [], [], []
-        for r, upd in enumerate(self._updates(evidence)):  # in run order
+        for r, upd in enumerate(updates):  # in run order
             f = filters[r]
             if upd is None:
                 f._without_evidence(evidence)
@@ -95,19 +125,7 @@ class BatchedFilters:
                 weighed.append(log_w)
                 rows.append(r)
                 fixes.append(upd.fix)
-        if rows:  # the lone filter's normalisation, every run at once
-            log_w = np.stack(weighed)
-            top = log_w.max(axis=1)
-            w = np.exp(log_w - top[:, None])
-            log_w -= (top + np.log(w.sum(axis=1)))[:, None]
-            self._log_w[rows] = log_w
-            for i, r in enumerate(rows):
-                filters[r]._set_info(fixes[i], None, False, ess(w[i], validate=False))
-        for r, f in enumerate(filters):
-            idx = f._resample(np.exp(self._log_w[r]), f.rng, validate=False)
-            p[r] = p[r][idx]
-        self._log_w[:] = -np.log(m)
-        return self._estimates()
+        return (np.stack(weighed) if weighed else None), rows, fixes
 
     def _updates(self, evidence) -> list:
         """Each run's likelihood update (None: no usable evidence this step):

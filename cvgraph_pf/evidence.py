@@ -95,6 +95,32 @@ class DescriptorEvidence:
             at = np.searchsorted(self._rows, rows)
         return self._vals[at][inverse.reshape(idx.shape)]
 
+    def distances_in_turn(self, indices: np.ndarray) -> np.ndarray:
+        """``indices (R, M)``: row r of the answer is what ``distances(indices[r])``
+        returns when the R rows ask one after another — each asker's new rows
+        computed in the very block its own call would compute (BLAS sums a
+        block its own way), in one pass of bookkeeping for all of them."""
+        self._require_valid()
+        idx = np.asarray(indices, dtype=np.intp)
+        if self._all:
+            return self._dist[idx]
+        flat = idx.reshape(-1)
+        order = np.argsort(flat, kind="stable")  # equal rows stay in asking order
+        ranked = flat[order]
+        first = np.r_[True, ranked[1:] != ranked[:-1]]
+        rows, asker = ranked[first], order[first] // max(1, idx.shape[-1])
+        at = np.searchsorted(self._rows, rows)
+        known = at < len(self._rows)
+        known[known] = self._rows[at[known]] == rows[known]
+        if not known.all():
+            fresh, by = rows[~known], asker[~known]
+            blocks = [fresh[by == r] for r in np.unique(by)]  # each ascending
+            rows_all = np.concatenate([self._rows, *blocks])
+            vals_all = np.concatenate([self._vals, *map(self._compute, blocks)])
+            order = np.argsort(rows_all, kind="stable")
+            self._rows, self._vals = rows_all[order], vals_all[order]
+        return self._vals[np.searchsorted(self._rows, flat)].reshape(idx.shape)
+
     def all_distances(self) -> np.ndarray:
         """Distances to every aerial image (computed once)."""
         self._require_valid()

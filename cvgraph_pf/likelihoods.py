@@ -219,9 +219,13 @@ class CAPF:
         r, m = runs.shape[:2]
         idx = aerial_map.nearest_index(runs.reshape(r * m, 2))
         idx = idx.reshape(r, m)
-        return [
-            Update(-np.log(np.maximum(evidence.distances(i), self.eps))) for i in idx
-        ]
+        in_turn = getattr(evidence, "distances_in_turn", None)
+        if in_turn is not None:
+            dist = in_turn(idx)
+        else:
+            dist = np.stack([evidence.distances(i) for i in idx])
+        log_w = -np.log(np.maximum(dist, self.eps))
+        return [Update(row) for row in log_w]
 
     def priors(
         self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian

@@ -35,6 +35,7 @@ class CellIndex:
         self._rows: dict[int, int] = {}
         self._cand = np.full((64, self.width), self._sentinel, dtype=np.intp)
         self._ok = np.zeros(64, dtype=bool)
+        self._count = np.zeros(64, dtype=np.intp)  # real candidates per row
         self._used = 0
 
     def query(self, points: np.ndarray) -> np.ndarray:
@@ -48,7 +49,9 @@ class CellIndex:
             row = self._rows.get(key)
             rows[n] = self._add(key) if row is None else row
         per_point = rows[inverse.reshape(-1)]
-        cand = self._cand[per_point]
+        # Only as many columns as the fullest cell visited: the rest is padding.
+        width = max(1, int(self._count[rows].max()))
+        cand = self._cand[per_point, :width]
         dx = self._x[cand] - pts[:, :1]
         dy = self._y[cand] - pts[:, 1:]
         best = cand[np.arange(len(pts)), (dx * dx + dy * dy).argmin(axis=1)]
@@ -68,10 +71,12 @@ class CellIndex:
                 [self._cand, np.full_like(self._cand, self._sentinel)]
             )
             self._ok = np.r_[self._ok, np.zeros(len(self._ok), dtype=bool)]
+            self._count = np.r_[self._count, np.zeros(len(self._count), np.intp)]
         row = self._used
         if len(found) <= self.width:
             self._cand[row, : len(found)] = found
             self._ok[row] = True
+            self._count[row] = len(found)
         self._used += 1
         self._rows[key] = row
         return row

@@ -80,6 +80,27 @@ def sus(w: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
     return _pick(_cumulative(w), positions)
 
 
+def sus_rows(weights: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:
+    """``sus`` of each row of finite, non-negative weights ``(R, M)``, row r
+    drawing from ``rngs[r]``: the indices R calls of ``sus`` would give (the
+    same sums, row by row), with one pass of arithmetic for all rows."""
+    w = np.asarray(weights, dtype=np.float64)
+    with np.errstate(over="ignore"):
+        total = w.sum(axis=1)
+    if not np.isfinite(total).all():  # the lone path rescales such rows
+        pairs = zip(w, rngs, strict=True)
+        return np.stack([sus(row, g, validate=False) for row, g in pairs])
+    cs = np.cumsum(w / total[:, None], axis=1)
+    cs /= cs[:, -1:]
+    cs[:, -1] = 1.0
+    n = w.shape[1]
+    offsets = np.array([g.random() for g in rngs])
+    positions = (offsets[:, None] + np.arange(n)) / n
+    np.minimum(positions, _BELOW_ONE, out=positions)
+    rows = zip(cs, positions, strict=True)
+    return np.stack([np.searchsorted(c, x, side="right") for c, x in rows])
+
+
 # Systematic resampling (Kitagawa 1996) is the same scheme as SUS under another
 # name; both names are kept so configs from either literature read naturally.
 systematic = sus

@@ -7,7 +7,9 @@ import cvgraph_pf as pf
 from cvgraph_pf.toy import toy_world
 
 
-def _lone_and_batched(model, steps=120, runs=4, nan_at=(30,), none_at=(50,)):
+def _lone_and_batched(
+    model, steps=120, runs=4, nan_at=(30,), none_at=(50,), resampler="sus"
+):
     world = toy_world(n_steps=steps, dim=32, query_noise=0.4, seed=5)
     rng = np.random.default_rng(9)
     motions = [world.odometry(1.0, rng) for _ in range(runs)]
@@ -31,7 +33,9 @@ def _lone_and_batched(model, steps=120, runs=4, nan_at=(30,), none_at=(50,)):
         return shared[t]
 
     def filt(r):
-        return pf.ParticleFilter(world.aerial_map, model, 150, rng=10 + r)
+        return pf.ParticleFilter(
+            world.aerial_map, model, 150, rng=10 + r, resampler=resampler
+        )
 
     lone = []
     for r in range(runs):
@@ -51,10 +55,18 @@ def _lone_and_batched(model, steps=120, runs=4, nan_at=(30,), none_at=(50,)):
 
 
 @pytest.mark.parametrize(
-    "model", [pf.CAPF(), pf.PPF(), pf.RobustFix(), pf.MixtureFix()], ids=repr
+    ("model", "resampler"),
+    [
+        (pf.CAPF(), "sus"),
+        (pf.PPF(), "sus"),
+        (pf.RobustFix(), "sus"),
+        (pf.MixtureFix(), "sus"),
+        (pf.CAPF(), "stratified"),  # resampled run by run
+    ],
+    ids=repr,
 )
-def test_every_run_equals_its_lone_filter_bit_for_bit(model):
-    lone, got, batch = _lone_and_batched(model)
+def test_every_run_equals_its_lone_filter_bit_for_bit(model, resampler):
+    lone, got, batch = _lone_and_batched(model, resampler=resampler)
     for a, b in zip(lone, got, strict=True):
         assert len(a) == len(b)
         for x, y in zip(a, b, strict=True):
@@ -80,3 +92,19 @@ def test_runs_must_share_map_model_and_resampling():
                 ),
             ]
         )
+
+
+def test_distances_in_turn_are_the_distances_each_asker_would_get():
+    world = toy_world(n_steps=40, dim=64, query_noise=0.4, seed=2)
+    rng = np.random.default_rng(4)
+    asks = rng.integers(0, len(world.aerial_map), size=(5, 300))
+    asks[3] = asks[1]  # an asker with nothing new
+    one = pf.DescriptorEvidence(world.aerial_map, world.queries[7])
+    many = pf.DescriptorEvidence(world.aerial_map, world.queries[7])
+    for ev in (one, many):
+        ev.distances(asks[0, :40])  # rows known before the turn
+    want = np.stack([one.distances(a) for a in asks])
+    got = many.distances_in_turn(asks)
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(many._rows, one._rows)
+    np.testing.assert_array_equal(many._vals, one._vals)

@@ -123,3 +123,18 @@ def test_weights_near_the_float_limit_resample_as_their_proportions(name):
     assert ess(huge) == pytest.approx(1 / (0.4**2 + 0.4**2 + 0.2**2))
     # SUS gives each particle the floor or ceiling of n·w: here exactly 2, 2, 1.
     assert sus(huge, np.random.default_rng(1), 5).tolist() == [0, 0, 1, 1, 2]
+
+
+def test_sus_rows_gives_each_row_what_sus_gives_it():
+    from cvgraph_pf.resampling import sus_rows
+
+    rng = np.random.default_rng(3)
+    w = rng.dirichlet(np.full(200, 0.3), size=6)
+    w[2, :150] = 0.0  # dead particles
+    w[4] = np.exp(rng.normal(0, 30, 200) - 30)  # unnormalised, tiny
+    got = sus_rows(w, [np.random.default_rng(s) for s in range(6)])
+    want = [sus(row, np.random.default_rng(s)) for s, row in enumerate(w)]
+    np.testing.assert_array_equal(got, np.stack(want))
+    huge = np.array([[1e308, 1e308, 5e307], [1.0, 1.0, 0.5]])  # row 0 overflows
+    got = sus_rows(huge, [np.random.default_rng(1), np.random.default_rng(1)])
+    assert got.tolist() == [[0, 1, 2], [0, 1, 2]]
