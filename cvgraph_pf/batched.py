@@ -25,7 +25,7 @@ from .errors import CvgraphError
 from .evidence import as_evidence
 from .filter import ParticleFilter
 from .likelihoods import Update
-from .resampling import ess, sus, sus_rows
+from .resampling import sus, sus_rows
 from .state import Belief, Gaussian, Motion
 
 
@@ -56,6 +56,7 @@ class BatchedFilters:
                 )
         self.filters = filters
         self._sus = first._resample is sus  # systematic is the same scheme
+        self._row_starts = (np.arange(len(filters)) * first.n_particles)[:, None]
 
     def __len__(self) -> int:
         return len(self.filters)
@@ -79,23 +80,33 @@ class BatchedFilters:
         m = filters[0].n_particles
         moving = [r for r, mo in enumerate(motions) if mo is not None]
         if moving:
-            z = np.stack([filters[r].rng.standard_normal((m, 2)) for r in moving])
+            z = np.empty((len(moving), m, 2))
+            for i, r in enumerate(moving):  # each run's own draws, as alone
+                filters[r].rng.standard_normal(out=z[i])
             chol_t = np.stack([motions[r].chol.T for r in moving])
             delta = np.stack([motions[r].delta for r in moving])
-            p[moving] += delta[:, None, :]
-            p[moving] += np.matmul(z, chol_t)
+            if len(moving) == len(filters):
+                p += delta[:, None, :]
+                p += np.matmul(z, chol_t)
+            else:
+                p[moving] += delta[:, None, :]
+                p[moving] += np.matmul(z, chol_t)
         evidence = as_evidence(filters[0].aerial_map, q)
         log_w, rows, fixes = self._weigh(evidence, self._updates(evidence))
         if rows:  # the lone filter's normalisation, every run at once
             top = log_w.max(axis=1)
             w = np.exp(log_w - top[:, None])
-            log_w -= (top + np.log(w.sum(axis=1)))[:, None]
+            total = w.sum(axis=1)
+            log_w -= (top + np.log(total))[:, None]
             self._log_w[rows] = log_w
+            wn = w / total[:, None]  # what ess() divides by, row by row
             for i, r in enumerate(rows):
-                filters[r]._set_info(fixes[i], None, False, ess(w[i], validate=False))
+                e = float(1.0 / np.dot(wn[i], wn[i]))
+                filters[r]._set_info(fixes[i], None, False, e)
         if self._sus:
             idx = sus_rows(np.exp(self._log_w), [f.rng for f in filters])
-            p[:] = np.take_along_axis(p, idx[:, :, None], axis=1)
+            idx += self._row_starts  # ancestors as rows of all runs' particles
+            p[:] = p.reshape(-1, 2).take(idx.reshape(-1), axis=0).reshape(p.shape)
         else:
             for r, f in enumerate(filters):
                 idx = f._resample(np.exp(self._log_w[r]), f.rng, validate=False)

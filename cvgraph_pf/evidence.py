@@ -68,13 +68,18 @@ class DescriptorEvidence:
         if not self.valid:
             raise CvgraphError("evidence: the query descriptor is not finite")
 
-    def _compute(self, rows: np.ndarray | slice) -> np.ndarray:
+    def _compute(self, rows: np.ndarray | slice, cuts: np.ndarray | None = None):
+        """Distances to aerial images ``rows``; with ``cuts``, the dot products
+        of each stretch of rows between cuts in a BLAS call of its own."""
         amap = self.aerial_map
         block = amap.descriptors[rows]
         if block.dtype != self._q.dtype:  # float16 storage, float32 arithmetic
             block = block.astype(self._q.dtype)
-        dots = (block @ self._q).astype(np.float64)
-        sq = amap.sq_norms[rows] + self._q_sq - 2.0 * dots
+        if cuts is None or not len(cuts):
+            dots = block @ self._q
+        else:
+            dots = np.concatenate([b @ self._q for b in np.split(block, cuts)])
+        sq = amap.sq_norms[rows] + self._q_sq - 2.0 * dots.astype(np.float64)
         return np.sqrt(np.clip(sq, 0.0, None))
 
     def distances(self, indices: np.ndarray) -> np.ndarray:
@@ -107,16 +112,20 @@ class DescriptorEvidence:
         flat = idx.reshape(-1)
         order = np.argsort(flat, kind="stable")  # equal rows stay in asking order
         ranked = flat[order]
-        first = np.r_[True, ranked[1:] != ranked[:-1]]
+        first = np.empty(len(ranked), dtype=bool)
+        first[:1] = True
+        np.not_equal(ranked[1:], ranked[:-1], out=first[1:])
         rows, asker = ranked[first], order[first] // max(1, idx.shape[-1])
         at = np.searchsorted(self._rows, rows)
         known = at < len(self._rows)
         known[known] = self._rows[at[known]] == rows[known]
         if not known.all():
             fresh, by = rows[~known], asker[~known]
-            blocks = [fresh[by == r] for r in np.unique(by)]  # each ascending
-            rows_all = np.concatenate([self._rows, *blocks])
-            vals_all = np.concatenate([self._vals, *map(self._compute, blocks)])
+            order = np.argsort(by, kind="stable")  # by asker, rows ascending
+            fresh, by = fresh[order], by[order]
+            cuts = np.flatnonzero(by[1:] != by[:-1]) + 1  # one block per asker
+            rows_all = np.concatenate([self._rows, fresh])
+            vals_all = np.concatenate([self._vals, self._compute(fresh, cuts)])
             order = np.argsort(rows_all, kind="stable")
             self._rows, self._vals = rows_all[order], vals_all[order]
         return self._vals[np.searchsorted(self._rows, flat)].reshape(idx.shape)
@@ -164,8 +173,8 @@ def as_evidence(aerial_map: AerialMap, q: object) -> Evidence | None:
         return None
     if isinstance(q, (np.ndarray, list, tuple)):
         return DescriptorEvidence(aerial_map, q)
-    if isinstance(q, Evidence):
-        return q
+    if isinstance(q, DescriptorEvidence) or isinstance(q, Evidence):  # noqa: SIM101
+        return q  # (the first check is quick; a Protocol check is not)
     raise CvgraphError(
         f"evidence: expected a descriptor array, an Evidence object or None, "
         f"got {type(q).__name__}"

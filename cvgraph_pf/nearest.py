@@ -5,10 +5,14 @@ filter's particles crowd into a few square metres. ``CellIndex`` keeps, for
 every grid cell a query has visited, the images that can be nearest to any
 point of that cell — by the triangle inequality, those within d₀ + 2h of the
 cell's centre, d₀ the centre's nearest-image distance and h the cell's half
-diagonal — found once with the KD-tree. A query is then one gather and one
-argmin over a few candidates per point; a cell with too many candidates (far
-from every image) is answered by the KD-tree. The answer is the KD-tree's
-(ties between exactly equidistant images aside).
+diagonal — found once with the KD-tree. It also rasterises the cell into
+``k × k`` squares: a square whose four corners have one and the same nearest
+image (each strictly nearer it than to any other) lies wholly inside that
+image's Voronoi region, since the region is convex, so every point in it gets
+that image by a single lookup. A point in any other square takes an argmin
+over its cell's few candidates; a cell with too many candidates (far from
+every image) is answered by the KD-tree. The answer is the KD-tree's (ties
+between exactly equidistant images aside).
 """
 
 from __future__ import annotations
@@ -17,40 +21,80 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 OFFSET = 1 << 30  # cell coordinates shifted to be non-negative in the key
+MIXED = -1  # a raster square that more than one image's region reaches
+SLOT_BITS = 14  # cells a direct-mapped table remembers (at most)
+HASH = np.uint64(0x9E3779B97F4A7C15)  # Fibonacci hashing of the cell keys
 
 
 class CellIndex:
     """Nearest-image lookups for ``xy (N, 2)`` (with its ``tree``), in cells
-    of ``cell`` metres, at most ``max_candidates`` images a cell."""
+    of ``cell`` metres rasterised ``k × k``, at most ``max_candidates``
+    images a cell."""
 
     def __init__(
-        self, xy: np.ndarray, tree: cKDTree, cell: float, max_candidates: int = 24
+        self,
+        xy: np.ndarray,
+        tree: cKDTree,
+        cell: float,
+        max_candidates: int = 24,
+        k: int = 16,
     ) -> None:
         self.tree, self.cell, self.width = tree, float(cell), int(max_candidates)
+        self.k, self._sub = int(k), self.cell / int(k)
         # A sentinel image at infinity pads the candidate rows; x and y apart,
         # since gathering scalars is several times quicker than gathering rows.
         self._x = np.r_[xy[:, 0], np.inf]
         self._y = np.r_[xy[:, 1], np.inf]
         self._sentinel = len(xy)
+        grid = np.arange(self.k + 1) * self._sub
+        self._corners = np.stack(np.meshgrid(grid, grid, indexing="ij"), -1)
+        self._corners = self._corners.reshape(-1, 2)
         self._rows: dict[int, int] = {}
         self._cand = np.full((64, self.width), self._sentinel, dtype=np.intp)
-        self._ok = np.zeros(64, dtype=bool)
         self._count = np.zeros(64, dtype=np.intp)  # real candidates per row
+        self._ok = np.zeros(64, dtype=bool)
+        self._label = np.full((64, self.k * self.k), MIXED, dtype=np.int32)
         self._used = 0
+        self._slot_key = np.full(1 << SLOT_BITS, -1, dtype=np.int64)  # no key is -1
+        self._slot_row = np.zeros(1 << SLOT_BITS, dtype=np.intp)
 
     def query(self, points: np.ndarray) -> np.ndarray:
         """The index of the image nearest each point ``(M, 2)``."""
         pts = np.asarray(points, dtype=np.float64)
-        ij = np.floor(pts / self.cell).astype(np.int64) + OFFSET
+        corner = np.floor(pts / self.cell)
+        ij = corner.astype(np.int64) + OFFSET
         keys = ij[:, 0] * (2 * OFFSET) + ij[:, 1]
-        uniq, inverse = np.unique(keys, return_inverse=True)
-        rows = np.empty(len(uniq), dtype=np.intp)
-        for n, key in enumerate(uniq.tolist()):
-            row = self._rows.get(key)
-            rows[n] = self._add(key) if row is None else row
-        per_point = rows[inverse.reshape(-1)]
-        # Only as many columns as the fullest cell visited: the rest is padding.
-        width = max(1, int(self._count[rows].max()))
+        per_point = self._rows_of(keys)
+        uv = np.floor((pts - corner * self.cell) / self._sub).astype(np.intp)
+        np.clip(uv, 0, self.k - 1, out=uv)
+        square = (per_point * self.k + uv[:, 0]) * self.k + uv[:, 1]
+        best = self._label.reshape(-1)[square].astype(np.intp)
+        rest = np.flatnonzero(best == MIXED)
+        if len(rest):
+            best[rest] = self._by_candidates(pts[rest], per_point[rest])
+        return best
+
+    def _rows_of(self, keys: np.ndarray) -> np.ndarray:
+        """Each key's cell row, built where new: a direct-mapped table of
+        recent cells answers most keys at once, the dictionary the rest."""
+        slot = (keys.view(np.uint64) * HASH) >> np.uint64(64 - SLOT_BITS)
+        slot = slot.astype(np.intp)
+        per_point = self._slot_row[slot]
+        miss = self._slot_key[slot] != keys
+        if miss.any():
+            uniq, inverse = np.unique(keys[miss], return_inverse=True)
+            rows = np.empty(len(uniq), dtype=np.intp)
+            for n, key in enumerate(uniq.tolist()):
+                row = self._rows.get(key)
+                rows[n] = self._add(key) if row is None else row
+            per_point[miss] = rows[inverse.reshape(-1)]
+            self._slot_key[slot[miss]] = keys[miss]
+            self._slot_row[slot[miss]] = per_point[miss]
+        return per_point
+
+    def _by_candidates(self, pts: np.ndarray, per_point: np.ndarray) -> np.ndarray:
+        # Only as many columns as the fullest cell: the rest is padding.
+        width = max(1, int(self._count[per_point].max()))
         cand = self._cand[per_point, :width]
         dx = self._x[cand] - pts[:, :1]
         dy = self._y[cand] - pts[:, 1:]
@@ -62,21 +106,44 @@ class CellIndex:
 
     def _add(self, key: int) -> int:
         ix, iy = divmod(key, 2 * OFFSET)
-        centre = (np.array([ix, iy], dtype=np.float64) - OFFSET + 0.5) * self.cell
+        origin = (np.array([ix, iy], dtype=np.float64) - OFFSET) * self.cell
+        centre = origin + 0.5 * self.cell
         d0 = float(self.tree.query(centre)[0])
         reach = d0 + self.cell * np.sqrt(2.0) + 1e-9 * max(1.0, d0)
-        found = self.tree.query_ball_point(centre, reach)
+        found = np.sort(self.tree.query_ball_point(centre, reach))
         if self._used == len(self._cand):  # grow by doubling
             self._cand = np.vstack(
                 [self._cand, np.full_like(self._cand, self._sentinel)]
             )
-            self._ok = np.r_[self._ok, np.zeros(len(self._ok), dtype=bool)]
-            self._count = np.r_[self._count, np.zeros(len(self._count), np.intp)]
+            self._count = np.r_[self._count, np.zeros_like(self._count)]
+            self._ok = np.r_[self._ok, np.zeros_like(self._ok)]
+            self._label = np.vstack([self._label, np.full_like(self._label, MIXED)])
         row = self._used
         if len(found) <= self.width:
             self._cand[row, : len(found)] = found
-            self._ok[row] = True
             self._count[row] = len(found)
+            self._ok[row] = True
+            self._label[row] = self._raster(origin, found)
         self._used += 1
         self._rows[key] = row
         return row
+
+    def _raster(self, origin: np.ndarray, cand: np.ndarray) -> np.ndarray:
+        """Each square's image where its four corners agree strictly, else MIXED."""
+        corners = origin + self._corners
+        if len(cand) == 1:
+            return np.full(self.k * self.k, cand[0], dtype=np.int32)
+        dx = self._x[cand][None, :] - corners[:, :1]
+        dy = self._y[cand][None, :] - corners[:, 1:]
+        d2 = dx * dx + dy * dy
+        two = np.partition(d2, 1, axis=1)
+        at = np.where(two[:, 0] < two[:, 1], cand[d2.argmin(axis=1)], MIXED)
+        at = at.reshape(self.k + 1, self.k + 1)
+        first = at[:-1, :-1]
+        pure = (
+            (first != MIXED)
+            & (first == at[1:, :-1])
+            & (first == at[:-1, 1:])
+            & (first == at[1:, 1:])
+        )
+        return np.where(pure, first, MIXED).astype(np.int32).reshape(-1)

@@ -187,3 +187,12 @@ def test_nearest_by_cells_is_the_kd_trees_answer():
     for spread in (0.5, 5.0, 40.0, 2000.0):
         pts = xy[rng.integers(len(xy))] + rng.normal(0, spread, (500, 2))
         np.testing.assert_array_equal(amap.nearest_index(pts), amap.nearest(pts)[0])
+    # Most raster squares near the images lie inside one Voronoi region, and
+    # points on the squares' corners and edges get the KD-tree's answer too.
+    cells = amap._cells
+    near = cells._ok[: cells._used]
+    assert (cells._label[: cells._used][near] >= 0).mean() > 0.8
+    edges = np.floor(xy[:50] / cells._sub) * cells._sub
+    half = np.array([cells._sub / 2, 0.0])
+    for pts in (edges, edges + half, edges + 1e-9):
+        np.testing.assert_array_equal(amap.nearest_index(pts), amap.nearest(pts)[0])
