@@ -28,8 +28,9 @@ class Pairs:
         )
 
 
-def read_ground(seq: Drive, variant: str) -> np.ndarray:
-    return np.stack([read_image(seq.image_path(variant, i)) for i in range(len(seq))])
+def read_ground(seq: Drive, variant: str, rows: np.ndarray | None = None) -> np.ndarray:
+    rows = np.arange(len(seq)) if rows is None else rows
+    return np.stack([read_image(seq.image_path(variant, i)) for i in rows])
 
 
 def read_aerial(

@@ -17,9 +17,16 @@ import numpy as np
 from ..data.dataset import Dataset
 from ..data.registry import Resolved, data_root
 from ..errors import CvgraphError
-from ..io import build_once
+from ..io import atomic_file, build_once
 from .pairs import concat_pairs
-from .store import Descriptors, check_against, load_descriptors, read_external
+from .store import (
+    LARGE_AERIAL,
+    Descriptors,
+    aerial_file,
+    check_against,
+    load_descriptors,
+    read_external,
+)
 
 logger = logging.getLogger("cvgraph")
 OTHER_CITY_SEEDS = 1_000_000  # other cities' seeds start here, far from any city's
@@ -171,11 +178,33 @@ def ensure_descriptors(
 
 def _embed_all(resolved, ds, mdir: Path, mkey: str, cache: Path) -> None:
     from .pairs import read_aerial, read_ground
-    from .train import embed, load_model
+    from .train import embed_in_chunks, load_model
 
     model = load_model(mdir)
-    ground = embed(model, read_ground(ds.drive, resolved.ground_variant), "ground")
-    aerial = embed(model, read_aerial(ds, resolved.aerial_variant), "aerial")
+    gv, av = resolved.ground_variant, resolved.aerial_variant
+    ground = embed_in_chunks(
+        model, len(ds.drive), lambda rows: read_ground(ds.drive, gv, rows), "ground"
+    )
+    n_aerial = len(ds.aerial(av))
+
+    def embed_aerial(allocate=None):
+        return embed_in_chunks(
+            model, n_aerial, lambda rows: read_aerial(ds, av, rows), "aerial", allocate
+        )
+
+    if n_aerial < LARGE_AERIAL:
+        aerial = embed_aerial()
+    else:  # straight into the memory-mapped file the set keeps beside it
+        side = aerial_file(cache)
+        with atomic_file(side) as tmp:
+            mapped = embed_aerial(
+                lambda shape: np.lib.format.open_memmap(
+                    tmp, mode="w+", dtype=np.float32, shape=shape
+                )
+            )
+            mapped.flush()
+            del mapped
+        aerial = np.load(side, mmap_mode="r", allow_pickle=False)
     meta = json.loads((mdir / "model.json").read_text())
     ident = {
         "name": "cvmnet-i",

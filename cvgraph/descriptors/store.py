@@ -42,8 +42,9 @@ class Descriptors:
         if len(self.aerial) >= LARGE_AERIAL:
             dtype = np.float16 if self.aerial.dtype == np.float16 else np.float32
             side = aerial_file(path)
-            with atomic_file(side) as tmp, tmp.open("wb") as fh:
-                np.save(fh, np.asarray(self.aerial, dtype=dtype))
+            if not _maps(self.aerial, side):  # else written there already
+                with atomic_file(side) as tmp, tmp.open("wb") as fh:
+                    np.save(fh, np.asarray(self.aerial, dtype=dtype))
             arrays["aerial_file"] = np.array(side.name)
         else:
             arrays["aerial"] = self.aerial.astype(np.float32)
@@ -55,6 +56,22 @@ class Descriptors:
 
 # Aerial sets this large are stored apart and memory-mapped, not loaded whole.
 LARGE_AERIAL = 200_000
+
+
+def _maps(arr: np.ndarray, path: Path) -> bool:
+    """Whether ``arr`` is (a view of) a read-only memory map of ``path``."""
+    base = arr
+    while base is not None and not isinstance(base, np.memmap):
+        base = base.base
+    name = getattr(base, "filename", None)
+    return (
+        name is not None
+        and base.shape == arr.shape
+        and base.dtype == arr.dtype
+        and path.is_file()
+        and Path(name).resolve() == path.resolve()
+        and not arr.flags.writeable
+    )
 
 
 def aerial_file(path: Path) -> Path:

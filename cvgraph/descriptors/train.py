@@ -8,6 +8,7 @@ import hashlib
 import json
 import logging
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +42,36 @@ def embed(
     fn = model.embed_ground if branch == "ground" else model.embed_aerial
     out = [fn(to_tensor(images[s : s + batch])) for s in range(0, len(images), batch)]
     return torch.cat(out).numpy().astype(np.float32)
+
+
+# Images read and embedded at a time: a multiple of embed's batch, so that the
+# descriptors are the very ones one whole call would give.
+EMBED_CHUNK = 2048
+
+
+def embed_in_chunks(
+    model: CVMNet,
+    n: int,
+    read: Callable[[np.ndarray], np.ndarray],
+    branch: str,
+    allocate: Callable[[tuple[int, int]], np.ndarray] | None = None,
+    chunk: int | None = None,
+) -> np.ndarray:
+    """Descriptors of ``n`` images that ``read(rows)`` returns a chunk at a
+    time, so that memory holds one chunk of images, never all of them; into
+    ``allocate((n, D))`` (a memory map, say) or a new float32 array."""
+    out, chunk = None, chunk or EMBED_CHUNK
+    for start in range(0, n, chunk):
+        rows = np.arange(start, min(n, start + chunk))
+        part = embed(model, read(rows), branch)
+        if out is None:
+            out = (allocate or (lambda shape: np.empty(shape, np.float32)))(
+                (n, part.shape[1])
+            )
+        out[start : start + len(part)] = part
+    if out is None:
+        raise CvgraphError(f"embed: no {branch} images to embed")
+    return out
 
 
 def validation_recall(model: CVMNet, pairs: Pairs) -> dict:
