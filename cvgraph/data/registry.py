@@ -47,13 +47,14 @@ class Resolved:
     ground_variant: str
     aerial_variant: str
 
-    def load(self):
-        """The ``Dataset`` (or, for ``kitti_imu``, the ``KittiImu`` record)."""
+    def load(self, check_image_files: bool = True):
+        """The ``Dataset`` (or, for ``kitti_imu``, the ``KittiImu`` record);
+        ``check_image_files`` False skips the check of every image file."""
         if self.source == "kitti_imu":
             from .kitti import load_kitti_imu
 
             return load_kitti_imu()
-        return load_dataset(self.path)
+        return load_dataset(self.path, check_image_files)
 
 
 def parse_name(name: str) -> tuple[str, tuple[str, ...]]:

@@ -26,9 +26,10 @@ def split_recall(
     seq = ds.split(split)
     rows = np.flatnonzero(np.isin(ds.drive.ids, seq.ids))
     db_rows = database_rows(ds, split, aerial_variant, database)
+    whole = np.array_equal(db_rows, np.arange(len(descriptors.aerial)))
     ranks = ranks_of_true_pairs(
         descriptors.ground[rows],
-        descriptors.aerial[db_rows],
+        descriptors.aerial if whole else descriptors.aerial[db_rows],  # no copy
         true_pairs(ds, split, aerial_variant, database),
     )
     n_db = len(db_rows)

@@ -93,7 +93,9 @@ def run_comparison(
         raise CvgraphError(
             "compare: kitti_imu has no images to match; see cvgraph.graph.imu"
         )
-    ds = resolved.load()
+    # With descriptors from a file no image is ever read, so none need exist
+    # (a region's map of a million tiles may come as descriptors alone).
+    ds = resolved.load(check_image_files=descriptors is None)
     if ds.manifest.get("drive") is False:
         raise CvgraphError(
             f"compare: {ds.root} holds geotagged pairs without a drive "

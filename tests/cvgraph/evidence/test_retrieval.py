@@ -23,6 +23,27 @@ def test_recall_counts_strictly_closer_images_as_the_paper_defines():
     assert (np.diff(curve) >= 0).all() and curve[-1] == 1.0
 
 
+def test_a_large_database_is_ranked_a_block_at_a_time_to_the_same_ranks(
+    monkeypatch,
+):
+    from cvgraph.descriptors import recall
+
+    rng = np.random.default_rng(1)
+    db = rng.normal(size=(3000, 16)).astype(np.float16)  # as a large map is kept
+    pair = rng.integers(0, len(db), 1500)
+    q = db[pair].astype(np.float32) + rng.normal(0, 1.0, (1500, 16))
+    q[:3] = db[pair[:3]]  # exact matches: the pair itself never counts
+    whole = ranks_of_true_pairs(q, db, pair)
+    monkeypatch.setattr(recall, "WHOLE_DATABASE", 100)
+    mapped = np.lib.stride_tricks.as_strided(db)  # a view, not converted whole
+    blocks = recall._ranks_by_database_blocks(
+        q.astype(np.float32), mapped, pair, rows=700
+    )
+    np.testing.assert_array_equal(blocks, whole)
+    np.testing.assert_array_equal(ranks_of_true_pairs(q, db, pair), whole)
+    assert whole[:3].tolist() == [0, 0, 0] and whole.max() > 700  # many blocks
+
+
 def test_top_1_percent_of_a_hundred_allows_one_closer_image():
     ranks = np.array([0, 1, 2, 5])
     assert recall_at(ranks, 100, 1.0) == pytest.approx(0.5)  # ⌊1⌋ + 1 = 2 → ranks 0, 1

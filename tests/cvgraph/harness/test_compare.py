@@ -1,15 +1,18 @@
 import json
+import shutil
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
-from testdata import TINY_CITY
+from testdata import TINY_CITY, write_line_dataset
 
 import cvgraph_pf as pf
 from cvgraph.cli import main
 from cvgraph.config import load_config
+from cvgraph.data import load_dataset
 from cvgraph.data.synthcity.make import ensure_synthcity
+from cvgraph.descriptors.store import Descriptors
 from cvgraph.errors import CvgraphError
 from cvgraph.harness import compare as compare_mod
 from cvgraph.harness import methods
@@ -260,3 +263,27 @@ def test_a_region_map_with_an_approximate_index_kept_on_disk(city, monkeypatch, 
     assert indexes[0].stat().st_mtime_ns == stamp  # read back, not rebuilt
     assert first["evidence"] == again["evidence"]
     assert {e["database"] for e in first["evidence"].values()} == {"all"}
+
+
+def test_descriptors_from_a_file_need_no_images(tmp_path, monkeypatch, capsys):
+    """``--descriptors``: no image is read, so a map delivered as descriptors
+    alone (no image files) runs; without them the missing images are named."""
+    monkeypatch.setenv("CVGRAPH_DATA", str(tmp_path / "root"))
+    root = write_line_dataset(tmp_path / "line")
+    ds = load_dataset(root)
+    rng = np.random.default_rng(0)
+    aerial = rng.normal(size=(len(ds.aerial("alt50_pitch-50")), 8))
+    ground = aerial[ds.aerial("alt50_pitch-50").positions(ds.drive.aerial_id)]
+    sets = Descriptors(ground + 0.1, aerial, {"name": "given"})
+    path = sets.save(tmp_path / "given.npz")
+    shutil.rmtree(root / "ground")
+    shutil.rmtree(root / "aerial")
+    flags = ["--methods", "dr,pf:capf", "--runs", "1", "-q"]
+    common = ["compare", "--dataset", str(root), *flags]
+    given = ["--descriptors", str(path)]
+    assert main([*common, *given, "--out", str(tmp_path / "a")]) == 0
+    assert (tmp_path / "a" / "results.json").is_file()
+    capsys.readouterr()
+    assert main([*common, "--out", str(tmp_path / "b")]) == 2
+    assert "image file not found" in capsys.readouterr().err
+    assert not (tmp_path / "b").exists()
