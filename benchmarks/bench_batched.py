@@ -28,21 +28,24 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2546)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--models", default="capf,ppf,fix,mh")
     args = ap.parse_args()
     world = toy_world(n_steps=args.steps, dim=256, query_noise=0.5, seed=1)
     runs = draw_runs(world.truth, args.runs, 1.0, 4.0, seed=0)
 
-    def filt(model, r):
-        return pf.ParticleFilter(world.aerial_map, model, 200, rng=100 + r)
+    def filt(model, r, amap):
+        return pf.ParticleFilter(amap, model, 200, rng=100 + r)
 
     print("| model | one run, ms/step | five batched, ms/step | ratio | same means |")
     print("|---|---:|---:|---:|---|")
-    for name, model in (
-        ("capf", pf.CAPF()),
-        ("ppf", pf.PPF()),
-        ("fix", pf.RobustFix()),
-        ("mh", pf.MixtureFix()),
-    ):
+    models = {
+        "capf": pf.CAPF(),
+        "ppf": pf.PPF(),
+        "fix": pf.RobustFix(),
+        "mh": pf.MixtureFix(),
+    }
+    for name in args.models.split(","):
+        model = models[name]
         ones, boths = [], []
         for _ in range(args.repeats):
             one, lone = _lone(world, runs, model, filt, args.runs)
@@ -58,12 +61,18 @@ def main() -> None:
         )
 
 
+def _fresh_map(world) -> pf.AerialMap:
+    """The world's map anew, so a measurement pays for its own lookups."""
+    return pf.AerialMap(world.aerial_map.xy, world.aerial_map.descriptors)
+
+
 def _lone(world, runs, model, filt, n_runs):
     """The runs one after another, as before batching: run 0's time, all means."""
-    ev = DriveEvidence(world.aerial_map, world.queries)
+    amap = _fresh_map(world)
+    ev = DriveEvidence(amap, world.queries)
     means = []
     for r in range(n_runs):
-        f = filt(model, r)
+        f = filt(model, r, amap)
         f.start(runs[r].prior)
         t0 = time.perf_counter()
         out = [f.step(None, ev[0])]
@@ -75,8 +84,9 @@ def _lone(world, runs, model, filt, n_runs):
 
 
 def _batched(world, runs, model, filt, n_runs):
-    ev = DriveEvidence(world.aerial_map, world.queries)
-    batch = pf.BatchedFilters([filt(model, r) for r in range(n_runs)])
+    amap = _fresh_map(world)
+    ev = DriveEvidence(amap, world.queries)
+    batch = pf.BatchedFilters([filt(model, r, amap) for r in range(n_runs)])
     batch.start([r.prior for r in runs])
     t0 = time.perf_counter()
     got = [[b.mean] for b in batch.step([None] * n_runs, ev[0])]

@@ -160,9 +160,12 @@ def one_size(n: int, folder: Path, seed: int) -> dict:
     truth = drive(xy.max(), max(STEPS, DRIVE_QUERIES), rng)
     q_all = queries(field, truth, rng)
     truth_s, q_s = truth[:STEPS], q_all[:STEPS]
+    # The warm-up drives another stretch of streets, so that the timed steps
+    # pay for whatever the lookup builds the first time it sees a place.
+    truth_w, q_w = truth[STEPS : 2 * STEPS], q_all[STEPS : 2 * STEPS]
 
     capf = pf.ParticleFilter(amap, pf.CAPF(), n_particles=M, rng=seed)
-    step_times(capf, truth_s, q_s, lambda t: q_s[t], rng)  # warm-up, not counted
+    step_times(capf, truth_w, q_w, lambda t: q_w[t], rng)  # warm-up, not counted
     capf_s = step_times(capf, truth_s, q_s, lambda t: q_s[t], rng)
 
     def ppf_evidence(t):

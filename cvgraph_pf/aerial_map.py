@@ -9,6 +9,10 @@ from ._validate import check_finite, float_array
 from .errors import CvgraphError
 
 CHUNK = 1 << 16  # rows per pass when checking and measuring the descriptors
+# Queries of this many points or more go through the grid cells: measured on
+# a drive's first pass, 200 particles take 0.20 ms by the tree and 0.37 ms
+# by cells that must be built, 1000 points 0.54 ms against 0.45 ms.
+CELL_QUERY = 500
 
 
 class AerialMap:
@@ -90,8 +94,14 @@ class AerialMap:
 
     def nearest_index(self, points: np.ndarray) -> np.ndarray:
         """Index of the aerial image nearest each point ``(M, 2)`` — what
-        ``nearest`` gives, answered by grid cells (``cvgraph_pf.nearest``):
-        a few candidates per point instead of a tree descent per point."""
+        ``nearest`` gives. Many points at once (several runs' particles, or
+        a large cloud) are answered by rasterised grid cells
+        (``cvgraph_pf.nearest``: a lookup or a few candidates per point
+        instead of a tree descent); fewer by the KD-tree itself, since a
+        cell costs more to build than a few hundred descents on a drive that
+        keeps reaching new places."""
+        if len(points) < CELL_QUERY:
+            return self._tree.query(points)[1]
         if self._cells is None:
             from .nearest import CellIndex
 

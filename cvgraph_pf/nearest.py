@@ -5,14 +5,15 @@ filter's particles crowd into a few square metres. ``CellIndex`` keeps, for
 every grid cell a query has visited, the images that can be nearest to any
 point of that cell — by the triangle inequality, those within d₀ + 2h of the
 cell's centre, d₀ the centre's nearest-image distance and h the cell's half
-diagonal — found once with the KD-tree. It also rasterises the cell into
-``k × k`` squares: a square whose four corners have one and the same nearest
-image (each strictly nearer it than to any other) lies wholly inside that
-image's Voronoi region, since the region is convex, so every point in it gets
-that image by a single lookup. A point in any other square takes an argmin
-over its cell's few candidates; a cell with too many candidates (far from
-every image) is answered by the KD-tree. The answer is the KD-tree's (ties
-between exactly equidistant images aside).
+diagonal — found once with the KD-tree, for all of a query's new cells at
+once. It also rasterises each cell into ``k × k`` squares (8 × 8): a square
+whose four corners have one and the same nearest image (each strictly nearer
+it than to any other) lies wholly inside that image's Voronoi region, since
+the region is convex, so every point in it gets that image by one lookup.
+A point in any other square takes an argmin over its cell's few candidates;
+a cell with too many candidates (far from every image) is answered by the
+KD-tree. The answer is the KD-tree's (ties between exactly equidistant
+images aside).
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ class CellIndex:
         tree: cKDTree,
         cell: float,
         max_candidates: int = 24,
-        k: int = 16,
+        k: int = 8,
     ) -> None:
         self.tree, self.cell, self.width = tree, float(cell), int(max_candidates)
         self.k, self._sub = int(k), self.cell / int(k)
@@ -83,10 +84,10 @@ class CellIndex:
         miss = self._slot_key[slot] != keys
         if miss.any():
             uniq, inverse = np.unique(keys[miss], return_inverse=True)
-            rows = np.empty(len(uniq), dtype=np.intp)
-            for n, key in enumerate(uniq.tolist()):
-                row = self._rows.get(key)
-                rows[n] = self._add(key) if row is None else row
+            rows = np.array([self._rows.get(k, -1) for k in uniq.tolist()], np.intp)
+            new = rows < 0
+            if new.any():
+                rows[new] = self._add(uniq[new])
             per_point[miss] = rows[inverse.reshape(-1)]
             self._slot_key[slot[miss]] = keys[miss]
             self._slot_row[slot[miss]] = per_point[miss]
@@ -104,46 +105,59 @@ class CellIndex:
             best[far] = self.tree.query(pts[far])[1]
         return best
 
-    def _add(self, key: int) -> int:
-        ix, iy = divmod(key, 2 * OFFSET)
-        origin = (np.array([ix, iy], dtype=np.float64) - OFFSET) * self.cell
+    def _add(self, keys: np.ndarray) -> np.ndarray:
+        """Build the cells ``keys`` (new, unique) in one pass; their rows."""
+        n = len(keys)
+        ix, iy = np.divmod(keys, 2 * OFFSET)
+        origin = (np.stack([ix, iy], axis=1).astype(np.float64) - OFFSET) * self.cell
         centre = origin + 0.5 * self.cell
-        d0 = float(self.tree.query(centre)[0])
-        reach = d0 + self.cell * np.sqrt(2.0) + 1e-9 * max(1.0, d0)
-        found = np.sort(self.tree.query_ball_point(centre, reach))
-        if self._used == len(self._cand):  # grow by doubling
+        d0 = self.tree.query(centre)[0]
+        reach = d0 + self.cell * np.sqrt(2.0) + 1e-9 * np.maximum(1.0, d0)
+        found = self.tree.query_ball_point(centre, reach)
+        while self._used + n > len(self._cand):  # grow by doubling
             self._cand = np.vstack(
                 [self._cand, np.full_like(self._cand, self._sentinel)]
             )
             self._count = np.r_[self._count, np.zeros_like(self._count)]
             self._ok = np.r_[self._ok, np.zeros_like(self._ok)]
             self._label = np.vstack([self._label, np.full_like(self._label, MIXED)])
-        row = self._used
-        if len(found) <= self.width:
-            self._cand[row, : len(found)] = found
-            self._count[row] = len(found)
-            self._ok[row] = True
-            self._label[row] = self._raster(origin, found)
-        self._used += 1
-        self._rows[key] = row
-        return row
+        rows = np.arange(self._used, self._used + n)
+        for row, near in zip(rows.tolist(), found, strict=True):
+            if len(near) <= self.width:
+                self._cand[row, : len(near)] = np.sort(near)
+                self._count[row] = len(near)
+                self._ok[row] = True
+        ok = self._ok[rows]
+        if ok.any():
+            self._label[rows[ok]] = self._raster(origin[ok], rows[ok])
+        self._used += n
+        self._rows.update(zip(keys.tolist(), rows.tolist(), strict=True))
+        return rows
 
-    def _raster(self, origin: np.ndarray, cand: np.ndarray) -> np.ndarray:
-        """Each square's image where its four corners agree strictly, else MIXED."""
-        corners = origin + self._corners
-        if len(cand) == 1:
-            return np.full(self.k * self.k, cand[0], dtype=np.int32)
-        dx = self._x[cand][None, :] - corners[:, :1]
-        dy = self._y[cand][None, :] - corners[:, 1:]
+    def _raster(self, origin: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """For cells ``rows`` with corners at ``origin (n, 2)``: each square's
+        image where its four corners agree strictly, else MIXED."""
+        width = max(1, int(self._count[rows].max()))
+        cand = self._cand[rows, :width]  # padded with the image at infinity
+        # (cell, candidate, corner): reductions run over the candidates.
+        dx = (
+            self._x[cand][:, :, None]
+            - (origin[:, 0, None] + self._corners[:, 0])[:, None, :]
+        )
+        dy = (
+            self._y[cand][:, :, None]
+            - (origin[:, 1, None] + self._corners[:, 1])[:, None, :]
+        )
         d2 = dx * dx + dy * dy
-        two = np.partition(d2, 1, axis=1)
-        at = np.where(two[:, 0] < two[:, 1], cand[d2.argmin(axis=1)], MIXED)
-        at = at.reshape(self.k + 1, self.k + 1)
-        first = at[:-1, :-1]
+        nearest = d2 == d2.min(axis=1)[:, None, :]
+        alone = nearest.sum(axis=1) == 1  # strictly nearer one image than any other
+        best = (nearest * cand[:, :, None]).sum(axis=1)
+        at = np.where(alone, best, MIXED).reshape(len(rows), self.k + 1, self.k + 1)
+        first = at[:, :-1, :-1]
         pure = (
             (first != MIXED)
-            & (first == at[1:, :-1])
-            & (first == at[:-1, 1:])
-            & (first == at[1:, 1:])
+            & (first == at[:, 1:, :-1])
+            & (first == at[:, :-1, 1:])
+            & (first == at[:, 1:, 1:])
         )
-        return np.where(pure, first, MIXED).astype(np.int32).reshape(-1)
+        return np.where(pure, first, MIXED).astype(np.int32).reshape(len(rows), -1)

@@ -195,4 +195,6 @@ def test_nearest_by_cells_is_the_kd_trees_answer():
     edges = np.floor(xy[:50] / cells._sub) * cells._sub
     half = np.array([cells._sub / 2, 0.0])
     for pts in (edges, edges + half, edges + 1e-9):
-        np.testing.assert_array_equal(amap.nearest_index(pts), amap.nearest(pts)[0])
+        np.testing.assert_array_equal(cells.query(pts), amap.nearest(pts)[0])
+    few = xy[:10] + 0.7  # a small query goes to the KD-tree itself
+    np.testing.assert_array_equal(amap.nearest_index(few), amap.nearest(few)[0])
