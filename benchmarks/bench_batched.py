@@ -2,8 +2,9 @@
 
 The toy world (a 2546-step wandering drive, one aerial image per pose,
 place-code descriptors, D = 256), its evidence one object per step (FAISS
-top-k for the drive), fresh for each measurement so that the one run and the
-batch each pay for what they ask; M = 200; each time the least of
+top-k for the drive) and its aerial map (whose nearest-tile cells are then
+built anew) fresh for each measurement, so that the one run and the batch
+each pay for what they ask, first visits included; M = 200; each time the least of
 ``--repeats`` measurements (this machine's load moves single ones by half).
 Also checks that the batched runs' means equal the lone runs' bit for bit.
 

@@ -132,12 +132,13 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="cvgraph-region-") as tmp:
         tmp = Path(tmp)
         t0 = time.perf_counter()
-        descriptors = write_region(tmp / "region", int(args.tiles), args.steps, 0)
+        region = write_region(tmp / "region", int(args.tiles), args.steps, args.seed)
         print(f"region written in {time.perf_counter() - t0:.1f} s", flush=True)
         env = {**os.environ, "CVGRAPH_DATA": str(tmp / "root")}
         for label in ("first run (index built)", "second run (index read back)"):
-            row = timed_compare(tmp / "region", descriptors, tmp / label[:5], env)
-            print(json.dumps({"run": label, "tiles": int(args.tiles), **row}))
+            row = timed_compare(tmp / "region", region, tmp / label[:5], env)
+            head = {"run": label, "tiles": int(args.tiles), "seed": args.seed}
+            print(json.dumps({**head, **row}))
 
 
 if __name__ == "__main__":

@@ -144,9 +144,8 @@ class TrainConfig:
 class EvidenceConfig:
     """Retrieval shared by every estimator."""
 
-    index: str = (
-        "flat-l2"  # flat-l2 | flat-ip (exact) | hnsw | ivf | ivf-sq8 (approximate)
-    )
+    # flat-l2 | flat-ip (exact) | hnsw | ivf | ivf-sq8 | hnsw-sq8 (approximate)
+    index: str = "flat-l2"
     # What a split is localised against: split (its own aerial images, the
     # paper's protocol) | drive (every drive image) | drive+extra | all (every
     # aerial image of the variant: a region's map, paired with a pose or not)

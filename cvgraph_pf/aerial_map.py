@@ -9,9 +9,11 @@ from ._validate import check_finite, float_array
 from .errors import CvgraphError
 
 CHUNK = 1 << 16  # rows per pass when checking and measuring the descriptors
-# Queries of this many points or more go through the grid cells: measured on
-# a drive's first pass, 200 particles take 0.20 ms by the tree and 0.37 ms
-# by cells that must be built, 1000 points 0.54 ms against 0.45 ms.
+# Queries of this many points or more go through the grid cells. A CAPF step
+# on a drive's first pass (one run each, this project's 2-core machine): 200
+# particles 0.20 ms by the tree against 0.37 ms through cells that must be
+# built (benchmarks/bench_scale.py, 10⁴ tiles); 1000 particles 0.54 ms
+# against 0.45 ms (benchmarks/bench_pf_step.py).
 CELL_QUERY = 500
 
 

@@ -25,7 +25,7 @@ from .errors import CvgraphError
 from .evidence import as_evidence
 from .filter import ParticleFilter
 from .likelihoods import Update
-from .resampling import sus, sus_rows
+from .resampling import ess, sus, sus_rows
 from .state import Belief, Gaussian, Motion
 
 
@@ -96,13 +96,10 @@ class BatchedFilters:
         if rows:  # the lone filter's normalisation, every run at once
             top = log_w.max(axis=1)
             w = np.exp(log_w - top[:, None])
-            total = w.sum(axis=1)
-            log_w -= (top + np.log(total))[:, None]
+            log_w -= (top + np.log(w.sum(axis=1)))[:, None]
             self._log_w[rows] = log_w
-            wn = w / total[:, None]  # what ess() divides by, row by row
             for i, r in enumerate(rows):
-                e = float(1.0 / np.dot(wn[i], wn[i]))
-                filters[r]._set_info(fixes[i], None, False, e)
+                filters[r]._set_info(fixes[i], None, False, ess(w[i], validate=False))
         if self._sus:
             idx = sus_rows(np.exp(self._log_w), [f.rng for f in filters])
             idx += self._row_starts  # ancestors as rows of all runs' particles

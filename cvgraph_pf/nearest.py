@@ -1,19 +1,19 @@
 """Exact nearest aerial image of many points, by grid cells.
 
-A KD-tree answers each point on its own (≈ 0.6 µs a point here), while a
-filter's particles crowd into a few square metres. ``CellIndex`` keeps, for
-every grid cell a query has visited, the images that can be nearest to any
-point of that cell — by the triangle inequality, those within d₀ + 2h of the
-cell's centre, d₀ the centre's nearest-image distance and h the cell's half
-diagonal — found once with the KD-tree, for all of a query's new cells at
-once. It also rasterises each cell into ``k × k`` squares (8 × 8): a square
-whose four corners have one and the same nearest image (each strictly nearer
-it than to any other) lies wholly inside that image's Voronoi region, since
-the region is convex, so every point in it gets that image by one lookup.
-A point in any other square takes an argmin over its cell's few candidates;
-a cell with too many candidates (far from every image) is answered by the
-KD-tree. The answer is the KD-tree's (ties between exactly equidistant
-images aside).
+A KD-tree answers each point on its own (≈ 0.27 µs a point on the toy
+drive), while a filter's particles crowd into a few square metres.
+``CellIndex`` keeps, for every grid cell a query has visited, the images that
+can be nearest to any point of that cell — by the triangle inequality, those
+within d₀ + 2h of the cell's centre, d₀ the centre's nearest-image distance
+and h the cell's half diagonal — found once with the KD-tree, for all of a
+query's new cells at once. It also rasterises each cell into ``k × k``
+squares (8 × 8): a square whose four corners have one and the same nearest
+image (each strictly nearer it than to any other) lies wholly inside that
+image's Voronoi region, since the region is convex, so every point in it
+gets that image by one lookup. A point in any other square takes an argmin
+over its cell's few candidates; a cell with too many candidates (far from
+every image) is answered by the KD-tree. The answer is the KD-tree's (ties
+between exactly equidistant images aside).
 """
 
 from __future__ import annotations
@@ -52,8 +52,9 @@ class CellIndex:
         self._corners = self._corners.reshape(-1, 2)
         self._rows: dict[int, int] = {}
         self._cand = np.full((64, self.width), self._sentinel, dtype=np.intp)
-        self._count = np.zeros(64, dtype=np.intp)  # real candidates per row
-        self._ok = np.zeros(64, dtype=bool)
+        # Candidates per row; 0 for a cell with too many (the KD-tree's), since
+        # every other cell holds at least the image nearest its centre.
+        self._count = np.zeros(64, dtype=np.intp)
         self._label = np.full((64, self.k * self.k), MIXED, dtype=np.int32)
         self._used = 0
         self._slot_key = np.full(1 << SLOT_BITS, -1, dtype=np.int64)  # no key is -1
@@ -100,7 +101,7 @@ class CellIndex:
         dx = self._x[cand] - pts[:, :1]
         dy = self._y[cand] - pts[:, 1:]
         best = cand[np.arange(len(pts)), (dx * dx + dy * dy).argmin(axis=1)]
-        far = ~self._ok[per_point]
+        far = self._count[per_point] == 0
         if far.any():
             best[far] = self.tree.query(pts[far])[1]
         return best
@@ -119,15 +120,13 @@ class CellIndex:
                 [self._cand, np.full_like(self._cand, self._sentinel)]
             )
             self._count = np.r_[self._count, np.zeros_like(self._count)]
-            self._ok = np.r_[self._ok, np.zeros_like(self._ok)]
             self._label = np.vstack([self._label, np.full_like(self._label, MIXED)])
         rows = np.arange(self._used, self._used + n)
         for row, near in zip(rows.tolist(), found, strict=True):
             if len(near) <= self.width:
                 self._cand[row, : len(near)] = np.sort(near)
                 self._count[row] = len(near)
-                self._ok[row] = True
-        ok = self._ok[rows]
+        ok = self._count[rows] > 0
         if ok.any():
             self._label[rows[ok]] = self._raster(origin[ok], rows[ok])
         self._used += n

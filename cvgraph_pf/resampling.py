@@ -43,9 +43,10 @@ def _normalised(weights: object, validate: bool = True) -> np.ndarray:
 
 
 def _cumulative(w: np.ndarray) -> np.ndarray:
-    cs = np.cumsum(w)
-    cs /= cs[-1]
-    cs[-1] = 1.0
+    """The cumulative sum along the last axis (one row of weights, or many)."""
+    cs = np.cumsum(w, axis=-1)
+    cs /= cs[..., -1:]
+    cs[..., -1] = 1.0
     return cs
 
 
@@ -90,15 +91,11 @@ def sus_rows(weights: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray
     if not np.isfinite(total).all():  # the lone path rescales such rows
         pairs = zip(w, rngs, strict=True)
         return np.stack([sus(row, g, validate=False) for row, g in pairs])
-    cs = np.cumsum(w / total[:, None], axis=1)
-    cs /= cs[:, -1:]
-    cs[:, -1] = 1.0
+    cs = _cumulative(w / total[:, None])
     n = w.shape[1]
     offsets = np.array([g.random() for g in rngs])
     positions = (offsets[:, None] + np.arange(n)) / n
-    np.minimum(positions, _BELOW_ONE, out=positions)
-    rows = zip(cs, positions, strict=True)
-    return np.stack([np.searchsorted(c, x, side="right") for c, x in rows])
+    return np.stack([_pick(c, x) for c, x in zip(cs, positions, strict=True)])
 
 
 # Systematic resampling (Kitagawa 1996) is the same scheme as SUS under another

@@ -41,13 +41,19 @@ def database_scope(split: str, database: str) -> str:
     return f"{database}:{split}" if database == "split" else database
 
 
+def rows_of(array: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``array[rows]``, or ``array`` itself when ``rows`` is every row in
+    order: the whole set is not copied, and a memory map stays one."""
+    if np.array_equal(rows, np.arange(len(array))):
+        return array
+    return array[rows]
+
+
 def split_map(ds, split: str, aerial_variant: str, desc, database: str) -> pf.AerialMap:
     """The aerial map (geotags and descriptors) a split is localised against."""
     rows = database_rows(ds, split, aerial_variant, database)
-    aerial = ds.aerial(aerial_variant)
-    if np.array_equal(rows, np.arange(len(aerial))):  # the whole set: no copy,
-        return pf.AerialMap(aerial.xy, desc.aerial)  # a memory map stays one
-    return pf.AerialMap(aerial.xy[rows], desc.aerial[rows])
+    xy = ds.aerial(aerial_variant).xy
+    return pf.AerialMap(rows_of(xy, rows), rows_of(desc.aerial, rows))
 
 
 def true_pairs(ds, split: str, aerial_variant: str, database: str) -> np.ndarray:

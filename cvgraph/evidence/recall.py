@@ -21,15 +21,14 @@ def split_recall(
     them (``split``, the paper's: its own paired aerial images). ``far_from
     (M, 2)``: also report the queries more than ``far_metres`` from all of
     these positions."""
-    from .database import database_rows, true_pairs
+    from .database import database_rows, rows_of, true_pairs
 
     seq = ds.split(split)
     rows = np.flatnonzero(np.isin(ds.drive.ids, seq.ids))
     db_rows = database_rows(ds, split, aerial_variant, database)
-    whole = np.array_equal(db_rows, np.arange(len(descriptors.aerial)))
     ranks = ranks_of_true_pairs(
         descriptors.ground[rows],
-        descriptors.aerial if whole else descriptors.aerial[db_rows],  # no copy
+        rows_of(descriptors.aerial, db_rows),
         true_pairs(ds, split, aerial_variant, database),
     )
     n_db = len(db_rows)

@@ -4,12 +4,15 @@ actually receive), for ``cvgraph recall``, ``cvgraph compare`` and the sweeps.""
 
 from __future__ import annotations
 
+import hashlib
+import json
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..data.registry import data_root
 from .accuracy import FixAccuracy, FixErrors, fix_errors, summarise
-from .database import split_map
+from .database import database_scope, split_map
 from .recall import split_recall
 from .steps import DriveEvidence
 
@@ -44,12 +47,6 @@ def index_cache(ds, split: str, aerial_variant: str, desc, evidence_cfg):
     kind; None for the exact indexes (built in no time)."""
     if evidence_cfg.index in ("flat-l2", "flat-ip"):
         return None
-    import hashlib
-    import json
-
-    from ..data.registry import data_root
-    from .database import database_scope
-
     scope = database_scope(split, evidence_cfg.database)
     blob = [str(ds.root), aerial_variant, scope, desc.model, evidence_cfg.index]
     key = hashlib.sha256(json.dumps(blob, sort_keys=True).encode()).hexdigest()[:16]

@@ -190,7 +190,7 @@ def test_nearest_by_cells_is_the_kd_trees_answer():
     # Most raster squares near the images lie inside one Voronoi region, and
     # points on the squares' corners and edges get the KD-tree's answer too.
     cells = amap._cells
-    near = cells._ok[: cells._used]
+    near = cells._count[: cells._used] > 0
     assert (cells._label[: cells._used][near] >= 0).mean() > 0.8
     edges = np.floor(xy[:50] / cells._sub) * cells._sub
     half = np.array([cells._sub / 2, 0.0])

@@ -23,22 +23,25 @@ def test_recall_counts_strictly_closer_images_as_the_paper_defines():
     assert (np.diff(curve) >= 0).all() and curve[-1] == 1.0
 
 
-def test_a_large_database_is_ranked_a_block_at_a_time_to_the_same_ranks(
-    monkeypatch,
-):
-    from cvgraph.descriptors import recall
-
+def test_a_large_database_is_ranked_a_block_at_a_time_to_the_same_ranks():
     rng = np.random.default_rng(1)
     db = rng.normal(size=(3000, 16)).astype(np.float16)  # as a large map is kept
     pair = rng.integers(0, len(db), 1500)
     q = db[pair].astype(np.float32) + rng.normal(0, 1.0, (1500, 16))
     q[:3] = db[pair[:3]]  # exact matches: the pair itself never counts
-    whole = ranks_of_true_pairs(q, db, pair)
-    monkeypatch.setattr(recall, "WHOLE_DATABASE", 100)
-    mapped = np.lib.stride_tricks.as_strided(db)  # a view, not converted whole
-    blocks = recall._ranks_by_database_blocks(
-        q.astype(np.float32), mapped, pair, rows=700
+    # Plain differences, query by query, as the reference.
+    ref = db.astype(np.float64)
+    whole = np.array(
+        [
+            int((d < d[p] - 1e-9).sum())
+            for d, p in (
+                (((ref - x.astype(np.float64)) ** 2).sum(1), p)
+                for x, p in zip(q, pair, strict=True)
+            )
+        ]
     )
+    mapped = np.lib.stride_tricks.as_strided(db)  # a view, not converted whole
+    blocks = ranks_of_true_pairs(q, mapped, pair, rows=700, block=256)
     np.testing.assert_array_equal(blocks, whole)
     np.testing.assert_array_equal(ranks_of_true_pairs(q, db, pair), whole)
     assert whole[:3].tolist() == [0, 0, 0] and whole.max() > 700  # many blocks
