@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -16,6 +17,27 @@ REGIMES = {
     "grid": (None, ["synthcity.style=grid"]),
     "hard": (HARD, []),
 }
+
+
+def study_parser(doc: str, seeds: str = "0,1,2", regime: str = "default"):
+    """An argument parser with a study's ``--seeds`` and ``--regime``."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--seeds", default=seeds)
+    ap.add_argument("--regime", default=regime)
+    return ap
+
+
+def graph_method(model_of: Callable, mode: str = "isam2", localizer=None):
+    """A method factory: the graph (``localizer`` class, default
+    ``FactorGraphLocalizer``) in ``mode`` with the model ``model_of(cfg)``."""
+    from cvgraph.graph import FactorGraphLocalizer
+
+    cls = localizer or FactorGraphLocalizer
+
+    def build(cfg, amap, rng, step_s):
+        return cls.from_config(cfg.graph, mode, step_s, cfg.ppf, model_of(cfg), amap)
+
+    return build
 
 
 def regime_config(regime: str, seed: int):
@@ -41,9 +63,11 @@ def every_seed(
     return rows
 
 
-def error_table(names: list[str], regime: str, seeds: str) -> None:
+def error_table(names: list[str], regime: str, seeds: str, nees: bool = False) -> None:
     """Print, seed by seed, each method's mean error (complete / test) from one
-    ``compare`` of ``names`` on the ``regime`` city (5 runs, known start)."""
+    ``compare`` of ``names`` on the ``regime`` city (5 runs, known start);
+    with ``nees``, each cell also gives the share of steps with NEES ≤ 5.99
+    and inside ±3σ on the worse axis (complete / test)."""
     import tempfile
 
     from cvgraph.harness.compare import run_comparison
@@ -56,6 +80,23 @@ def error_table(names: list[str], regime: str, seeds: str) -> None:
         result = run_comparison(
             cfg, "synthcity", names, cfg.runs, "known", out, progress=False
         )
-        by = {(r["method"], r["split"]): r["mean_error"] for r in result["metrics"]}
-        cells = [f"{by[(m, 'complete')]:.2f} / {by[(m, 'test')]:.2f}" for m in names]
+        by = {(r["method"], r["split"]): r for r in result["metrics"]}
+        for r in by.values():
+            r["worse_3sigma"] = min(r["within_3sigma_x"], r["within_3sigma_y"])
+
+        cells = [
+            _pair(by, m, "mean_error")
+            + (
+                f" (NEES {_pair(by, m, 'nees_within_95')}, "
+                f"3σ {_pair(by, m, 'worse_3sigma')})"
+                if nees
+                else ""
+            )
+            for m in names
+        ]
         print(f"| {s} | " + " | ".join(cells) + " |", flush=True)
+
+
+def _pair(by: dict, method: str, key: str) -> str:
+    """``key`` of ``method`` on the complete and the test drive."""
+    return f"{by[(method, 'complete')][key]:.2f} / {by[(method, 'test')][key]:.2f}"

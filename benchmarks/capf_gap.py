@@ -5,14 +5,25 @@ filter and iSAM2 with the CAPF model. If the site filter scores like iSAM2, the
 Gaussian summary of the compare-all likelihood, not the estimator, is the gap.
 
     CVGRAPH_DATA=… python benchmarks/capf_gap.py --seeds 0,1,2
+
+``--inflate 2,4,8`` adds iSAM2 whose CAPF site has its covariance multiplied
+by each factor (consecutive steps' compare-all likelihoods overlap, as the
+fixes' do): does the graph's overconfidence with CAPF come from counting
+correlated steps as independent? Each cell then also gives the share of
+steps with NEES ≤ 5.99. Measured (repetitive city, seed 7, 5 runs; error m
+and NEES share, complete / test): pf:capf 7.34 / 8.92 (0.93 / 0.90),
+isam2:capf 11.00 / 13.53 (0.78 / 0.71), ×2 12.85 / 15.06 (0.84 / 0.77),
+×4 15.42 / 18.69 (0.87 / 0.77), ×8 19.32 / 21.47 (0.87 / 0.81): a weaker
+site lets the track drift more than it buys consistency, so the site's
+shape, not its weight, is what is wrong.
 """
 
 from __future__ import annotations
 
-import argparse
+from dataclasses import replace
 
 import numpy as np
-from _regimes import error_table
+from _regimes import error_table, graph_method, study_parser
 
 import cvgraph_pf as pf
 from cvgraph.harness import methods
@@ -42,13 +53,34 @@ def site_filter(cfg, amap, rng):
     )
 
 
+class InflatedSite:
+    """CAPF whose Gaussian sites have their covariance times ``factor``."""
+
+    needs_prediction = True
+
+    def __init__(self, capf: pf.CAPF, factor: float) -> None:
+        self.capf, self.factor = capf, factor
+
+    def priors(self, evidence, aerial_map, predicted):
+        answer = self.capf.priors(evidence, aerial_map, predicted)
+        sites = tuple(replace(p, cov=p.cov * self.factor) for p in answer.priors)
+        return pf.Priors(sites, answer.fix, answer.reason)
+
+
+def inflated(factor: float):
+    return graph_method(lambda cfg: InflatedSite(pf.CAPF.from_config(cfg.capf), factor))
+
+
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default="0,1,2")
+    ap = study_parser(__doc__)
+    ap.add_argument("--inflate", default="", help="site covariance factors")
     args = ap.parse_args()
     methods.register("pf:capf-site", site_filter)
     names = ["pf:capf", "pf:capf-site", "isam2:capf"]
-    error_table(names, "default", args.seeds)
+    for f in filter(None, args.inflate.split(",")):
+        methods.register(f"isam2:capf-x{f}", inflated(float(f)), timed=True)
+        names.append(f"isam2:capf-x{f}")
+    error_table(names, args.regime, args.seeds, nees=bool(args.inflate))
 
 
 if __name__ == "__main__":

@@ -21,13 +21,10 @@ the verdict did not need seeds 1 and 2.)
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
-from _regimes import error_table
+from _regimes import error_table, graph_method, study_parser
 
 import cvgraph_pf as pf
-from cvgraph.graph import FactorGraphLocalizer
 from cvgraph.harness import methods
 from cvgraph_pf.priors import MixturePrior, Priors, _grid, _moments
 
@@ -120,19 +117,13 @@ class MixtureCAPF(pf.CAPF):
 
 
 def factory(mode: str, components: int):
-    def build(cfg, amap, rng, step_s):
-        model = MixtureCAPF(components, max_reach=cfg.capf.max_reach)
-        return FactorGraphLocalizer.from_config(
-            cfg.graph, mode, step_s, cfg.ppf, model, amap
-        )
-
-    return build
+    return graph_method(
+        lambda cfg: MixtureCAPF(components, max_reach=cfg.capf.max_reach), mode
+    )
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", default="0,1,2")
-    ap.add_argument("--regime", default="default")
+    ap = study_parser(__doc__)
     ap.add_argument("--components", default="1,3")
     args = ap.parse_args()
     names = ["pf:capf", "isam2:capf"]

@@ -170,6 +170,9 @@ class GraphConfig:
     hypotheses: int = 3
     null_weight: float = 0.2
     null_area: float | None = None
+    # which hypothesis a position takes: the one of least cost under the
+    # kernel (kernel) or under the plain Gaussian (gaussian; see MixturePrior)
+    choose_by: str = "kernel"
     lag_s: float = 20.0  # fixed-lag window
     # iSAM2: start afresh from the newest node's marginal every so many steps
     # (None: never; GTSAM's update grows with the nodes held, see README)
@@ -293,6 +296,7 @@ _CHOICES = {
     "evidence.index": ("flat-l2", "flat-ip", "hnsw", "ivf", "ivf-sq8", "hnsw-sq8"),
     "evidence.database": ("split", "drive", "drive+extra", "all"),
     "graph.kernel": ("gm", "cauchy", "dcs", "huber", "none"),
+    "graph.choose_by": ("gaussian", "kernel"),
 }
 
 

@@ -16,7 +16,7 @@ from .evidence import Evidence
 from .fixes import Fix, FixModel
 from .kernels import check_kernel, robust_loss
 from .likelihoods import Update, mahalanobis2
-from .priors import MixturePrior, PositionPrior, Priors
+from .priors import CHOICES, MixturePrior, PositionPrior, Priors
 from .state import Gaussian
 
 
@@ -108,7 +108,9 @@ class MixtureFix:
     A particle filter weights by the mixture's density; a factor graph gets it
     as one ``MixturePrior`` (a max-mixture factor), so that a step whose
     largest cluster is wrong follows another that agrees with the odometry,
-    and a step where none agrees pulls nothing.
+    and a step where none agrees pulls nothing. ``choose_by`` assigns a
+    position its hypothesis by the kernelled or the plain Gaussian terms
+    (``MixturePrior``).
     """
 
     # A max-mixture's cost has a minimum per hypothesis: a batch smoother
@@ -124,9 +126,16 @@ class MixtureFix:
         null_area: float | None = None,
         kernel: str | None = None,
         kernel_width: float | None = None,
+        choose_by: str = "kernel",
     ) -> None:
         self.kernel = check_kernel(kernel, "MixtureFix kernel")
         self.kernel_width = kernel_width
+        if choose_by not in CHOICES:
+            raise CvgraphError(
+                f"MixtureFix choose_by: '{choose_by}' is not one of "
+                + ", ".join(CHOICES)
+            )
+        self.choose_by = choose_by
         hypotheses = positive_int(hypotheses, "MixtureFix hypotheses")
         self.fixes = replace(fixes or FixModel(), clusters=hypotheses)
         self.null_weight = positive(null_weight, "MixtureFix null_weight")
@@ -146,7 +155,8 @@ class MixtureFix:
     def __repr__(self) -> str:
         return (
             f"MixtureFix({self.fixes}, null_weight={self.null_weight}, "
-            f"null_area={self.null_area}, kernel={self.kernel})"
+            f"null_area={self.null_area}, kernel={self.kernel}, "
+            f"choose_by={self.choose_by})"
         )
 
     @property
@@ -171,6 +181,7 @@ class MixtureFix:
             area,
             self.kernel,
             self.kernel_width,
+            self.choose_by,
         )
         return mix, fix, None
 

@@ -100,7 +100,9 @@ class GlobalStart:
             rows = born == b
             lo, hi = sorted((int(b), at))
             drift = self.drift[hi] - self.drift[lo]
-            widened = replace(mix, covs=mix.covs + drift, kernel=None)
+            widened = replace(
+                mix, covs=mix.covs + drift, kernel=None, choose_by="kernel"
+            )
             out[rows] = widened.log_density(starts[rows] + self.offset[at])
         return out
 

@@ -32,14 +32,26 @@ class PositionPrior:
     kernel_width: float | None = None
 
 
+CHOICES = ("gaussian", "kernel")
+
+
 @dataclass(frozen=True, eq=False)
 class MixturePrior:
     """Several hypotheses for one position: Gaussians ``means (C, 2)``,
     ``covs (C, 2, 2)`` with probabilities ``weights (C,)``, and a null
     hypothesis ("none is right") of probability ``null_weight`` spread
-    uniformly over ``null_area`` m². Its density at ``x`` is
-    ``Σ w_c N(x; μ_c, Σ_c) + null_weight / null_area``; with a robust
-    ``kernel`` each hypothesis' ½e² becomes the kernel's loss ρ(e)."""
+    uniformly over ``null_area`` m². With a robust ``kernel`` each
+    hypothesis' ½e² becomes the kernel's loss ρ(e).
+
+    ``choose_by`` says how a position is assigned a hypothesis: ``"kernel"``
+    weighs all of them by their kernelled terms (the density
+    ``Σ w_c exp(−ρ_c) / Z_c + null``, and in a graph the least kernelled
+    cost); ``"gaussian"`` assigns it to the hypothesis (or the null) whose
+    plain Gaussian term is largest, and only that one's term, under the
+    kernel, counts. A bounded kernel makes every far hypothesis cost about
+    the same, so under ``"kernel"`` a heavy cluster far away can outweigh a
+    light one at the position; ``"gaussian"`` keeps that decision with the
+    distances."""
 
     means: np.ndarray
     covs: np.ndarray
@@ -48,10 +60,19 @@ class MixturePrior:
     null_area: float
     kernel: str | None = None
     kernel_width: float | None = None
+    choose_by: str = "kernel"
 
-    def log_terms(self, points: np.ndarray) -> np.ndarray:
+    def __post_init__(self) -> None:
+        if self.choose_by not in CHOICES:
+            raise CvgraphError(
+                f"MixturePrior choose_by: '{self.choose_by}' is not one of "
+                + ", ".join(CHOICES)
+            )
+
+    def log_terms(self, points: np.ndarray, kernel: bool = True) -> np.ndarray:
         """``(len(points), C + 1)``: the log of each hypothesis' term of the
-        density at each point, the null last."""
+        density at each point (under the kernel unless ``kernel`` is False),
+        the null last."""
         pts = np.atleast_2d(points)
         out = np.empty((len(pts), len(self.weights) + 1))
         for c, (mu, cov, w) in enumerate(
@@ -60,14 +81,20 @@ class MixturePrior:
             d = pts - mu
             maha2 = np.einsum("ij,jk,ik->i", d, np.linalg.inv(cov), d)
             log_norm = np.log(2 * np.pi) + 0.5 * np.linalg.slogdet(cov)[1]
-            loss = robust_loss(maha2, self.kernel, self.kernel_width)
+            loss = robust_loss(
+                maha2, self.kernel if kernel else None, self.kernel_width
+            )
             out[:, c] = np.log(w) - log_norm - loss
         out[:, -1] = np.log(self.null_weight / self.null_area)
         return out
 
     def log_density(self, points: np.ndarray) -> np.ndarray:
-        """The log of the mixture's density at each point ``(M, 2)``."""
+        """The log of the mixture's density at each point ``(M, 2)`` (under
+        ``"gaussian"``, of the term of each point's hypothesis)."""
         terms = self.log_terms(points)
+        if self.choose_by == "gaussian":
+            chosen = self.log_terms(points, kernel=False).argmax(axis=1)
+            return terms[np.arange(len(terms)), chosen]
         top = terms.max(axis=1)
         return top + np.log(np.exp(terms - top[:, None]).sum(axis=1))
 

@@ -20,7 +20,10 @@ PositionOf = Callable[[gtsam.Values, int], tuple[np.ndarray, np.ndarray]]
 
 def max_mixture_factor(key: int, mix: MixturePrior, position: PositionOf, dof: int):
     """The max-mixture factor of ``mix`` on node ``key`` (``dof`` tangent
-    dimensions; ``position`` reads the node's position and its Jacobian)."""
+    dimensions; ``position`` reads the node's position and its Jacobian). Its
+    hypothesis is the one of least cost under the kernel, or with
+    ``mix.choose_by == "gaussian"`` under the plain Gaussian, the kernel then
+    shaping only the chosen one's pull."""
     whiten = [np.linalg.cholesky(np.linalg.inv(c)).T for c in mix.covs]  # WᵀW = Σ⁻¹
     # −log of each term's constant part; the null's is its whole term.
     gamma = np.array(
@@ -40,8 +43,9 @@ def max_mixture_factor(key: int, mix: MixturePrior, position: PositionOf, dof: i
         residuals = [w @ (xy - m) for w, m in zip(whiten, means, strict=True)]
         e2 = np.array([r @ r for r in residuals])
         costs = robust_loss(e2, mix.kernel, mix.kernel_width) + gamma
-        best = int(np.argmin(costs))
-        if costs[best] >= gamma_null:  # "none is right": no pull
+        chooser = costs if mix.choose_by == "kernel" else 0.5 * e2 + gamma
+        best = int(np.argmin(chooser))
+        if chooser[best] >= gamma_null:  # "none is right": no pull
             if jacobians is not None:
                 jacobians[0] = np.zeros((3, dof))
             return np.array([0.0, 0.0, null_offset])

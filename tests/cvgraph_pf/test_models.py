@@ -220,3 +220,29 @@ def test_a_kernel_in_the_mixture_bounds_each_hypothesis_loss():
     want = 0.75 * np.exp(-1.0 / 3.0) / (2 * np.pi * 2.0) + 0.25 / 1e4
     upd = model.log_likelihood(x, evidence, None)
     assert upd.log_w[0] == pytest.approx(np.log(want), rel=1e-12)
+
+
+def test_choosing_by_the_gaussian_keeps_a_light_near_cluster():
+    fm = FixModel(
+        pairing_sigma=2.0, floor_sigma=1.0, spread_weight=1.0, correlation_steps=1.0
+    )
+    evidence = TwoFixes([100.0, 0.0], [0.0, 0.0])  # heavy far, light near
+    by_kernel, by_gaussian = (
+        MixtureFix(fm, 2, 0.25, 1e4, kernel="gm", choose_by=c)
+        for c in ("kernel", "gaussian")
+    )
+    x = np.array([[1.0, 0.0], [50.0, 50.0]])
+    # Near the light cluster (covariance 1.8 I) its plain term is the largest,
+    # so it alone counts, under GM: e² = 1/1.8, ρ = e²/(2(1 + e²)).
+    e2 = 1.0 / 1.8
+    near = np.log(0.25 / (2 * np.pi * 1.8)) - e2 / (2 * (1 + e2))
+    # Far from both, the null's plain term is the largest: the null alone.
+    far = np.log(0.25 / 1e4)
+    got = by_gaussian.log_likelihood(x, evidence, None).log_w
+    np.testing.assert_allclose(got, [near, far], rtol=1e-12)
+    # Under the kernel every far hypothesis keeps a bounded term: at (50, 50)
+    # the heavy cluster's plateau outweighs the null.
+    summed = by_kernel.log_likelihood(x, evidence, None).log_w
+    assert summed[1] > far + 5
+    with pytest.raises(CvgraphError, match="choose_by"):
+        MixtureFix(fm, choose_by="nearest")

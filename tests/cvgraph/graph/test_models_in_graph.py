@@ -135,6 +135,48 @@ def test_the_mixture_pulls_nothing_when_no_cluster_agrees():
     assert max(err) < 1.5
 
 
+def test_a_heavy_far_cluster_does_not_silence_the_light_near_one():
+    truth = _chain()
+    # Every step: the largest cluster 40 m off, the second on the truth; the
+    # odometry (σ 1 m) drifts 0.3 m a step sideways.
+    evidence = [TwoFixes(p + np.array([0.0, 40.0]), p) for p in truth]
+    fm = FixModel(correlation_steps=1.0)
+    err = {}
+    for choose_by in ("kernel", "gaussian"):
+        mh = pf.MixtureFix(fm, null_area=1e6, kernel="gm", choose_by=choose_by)
+        loc = FactorGraphLocalizer("isam2", mh)
+        loc.start(pf.Gaussian.isotropic(truth[0], 0.5))
+        beliefs = [loc.step(None, evidence[0])]
+        for t in range(1, len(truth)):
+            step = truth[t] - truth[t - 1] + [0.0, 0.3]
+            beliefs.append(loc.step(pf.Motion.isotropic(step, 1.0), evidence[t]))
+        err[choose_by] = np.linalg.norm(beliefs[-1].mean - truth[-1])
+    # By the kernelled cost the heavy cluster's plateau wins and pulls nothing:
+    # the track drifts (10.2 m after 30 steps); by the Gaussian the near
+    # cluster holds it (1.3 m).
+    assert err["kernel"] > 5.0
+    assert err["gaussian"] < 2.0
+
+
+def test_the_factor_and_the_filter_choose_alike_by_the_gaussian():
+    fm = FixModel(correlation_steps=1.0)
+    mh = pf.MixtureFix(
+        fm, null_weight=0.1, null_area=1e5, kernel="gm", choose_by="gaussian"
+    )
+    (mix,) = mh.priors(TwoFixes([0.0, 0.0], [8.0, 0.0]), None, None).priors
+    factor = FactorGraphLocalizer()._nodes.mixture_prior(X(0), mix)
+    points = np.array([[0.5, 0.0], [7.0, 1.0], [4.0, 40.0]])  # first, second, null
+    costs = []
+    for p in points:
+        values = gtsam.Values()
+        values.insert(X(0), p)
+        costs.append(factor.error(values))
+    log_density = mix.log_density(points)
+    np.testing.assert_allclose(
+        np.array(costs) + log_density, costs[0] + log_density[0], atol=1e-9
+    )
+
+
 def test_the_max_mixture_factor_costs_the_best_terms_minus_log():
     fm = FixModel(correlation_steps=1.0)
     mh = pf.MixtureFix(fm, null_weight=0.1, null_area=1e5)

@@ -1,0 +1,55 @@
+"""Multi-hypothesis fix priors: which clusters become hypotheses. Each variant
+is ``isam2:mh`` with its own retrieval depth k, mean-shift bandwidth (m),
+number of hypotheses and minimum support (and optionally its kernel, null
+weight and how the factor chooses its hypothesis: ``kernel`` or ``gaussian``
+cost), against ``isam2:fix`` (the paper's k = 20 and 20 m, one cluster).
+
+    CVGRAPH_DATA=… PYTHONPATH=. python benchmarks/mh_variants.py \\
+        --regime hard --seeds 7 --variants 20/20/3/3,50/10/8/3/gm/0.2/gaussian
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from _regimes import error_table, graph_method, study_parser
+
+import cvgraph_pf as pf
+from cvgraph.harness import methods
+
+
+def factory(spec: str):
+    k, bw, h, ms, *rest = spec.split("/")
+    kernel, null, choose_by = [*rest, None, None, None][:3]
+
+    def model_of(cfg):
+        base = pf.MixtureFix.from_config(cfg.graph, cfg.ppf)
+        fixes = replace(base.fixes, k=int(k), bandwidth=float(bw), min_support=int(ms))
+        return pf.MixtureFix(
+            fixes,
+            int(h),
+            float(null or base.null_weight),
+            base.null_area,
+            kernel or base.kernel,
+            base.kernel_width,
+            choose_by or base.choose_by,
+        )
+
+    return graph_method(model_of)
+
+
+def main() -> None:
+    ap = study_parser(__doc__, "7", "hard")
+    ap.add_argument("--variants", default="20/20/3/3,50/10/8/3")
+    ap.add_argument("--nees", action="store_true", help="also NEES and ±3σ shares")
+    args = ap.parse_args()
+    names = ["isam2:fix", "isam2:mh"]
+    for v in args.variants.split(","):
+        name = "isam2:mh-" + v.replace("/", "-")
+        methods.register(name, factory(v), timed=True)
+        names.append(name)
+    error_table(names, args.regime, args.seeds, nees=args.nees)
+
+
+if __name__ == "__main__":
+    main()
