@@ -172,7 +172,7 @@ class GraphConfig:
     null_area: float | None = None
     # which hypothesis a position takes: the one of least cost under the
     # kernel (kernel) or under the plain Gaussian (gaussian; see MixturePrior)
-    choose_by: str = "kernel"
+    choose_by: str = "gaussian"
     lag_s: float = 20.0  # fixed-lag window
     # iSAM2: start afresh from the newest node's marginal every so many steps
     # (None: never; GTSAM's update grows with the nodes held, see README)

@@ -126,7 +126,7 @@ class MixtureFix:
         null_area: float | None = None,
         kernel: str | None = None,
         kernel_width: float | None = None,
-        choose_by: str = "kernel",
+        choose_by: str = "gaussian",
     ) -> None:
         self.kernel = check_kernel(kernel, "MixtureFix kernel")
         self.kernel_width = kernel_width

@@ -51,7 +51,7 @@ class MixturePrior:
     kernel, counts. A bounded kernel makes every far hypothesis cost about
     the same, so under ``"kernel"`` a heavy cluster far away can outweigh a
     light one at the position; ``"gaussian"`` keeps that decision with the
-    distances."""
+    distances. Without a kernel the two are the same mixture."""
 
     means: np.ndarray
     covs: np.ndarray
@@ -92,7 +92,7 @@ class MixturePrior:
         """The log of the mixture's density at each point ``(M, 2)`` (under
         ``"gaussian"``, of the term of each point's hypothesis)."""
         terms = self.log_terms(points)
-        if self.choose_by == "gaussian":
+        if self.choose_by == "gaussian" and self.kernel is not None:
             chosen = self.log_terms(points, kernel=False).argmax(axis=1)
             return terms[np.arange(len(terms)), chosen]
         top = terms.max(axis=1)

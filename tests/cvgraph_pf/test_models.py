@@ -212,7 +212,14 @@ def test_a_kernel_in_the_mixture_bounds_each_hypothesis_loss():
     fm = FixModel(
         pairing_sigma=2.0, floor_sigma=1.0, spread_weight=1.0, correlation_steps=1.0
     )
-    model = MixtureFix(fm, hypotheses=1, null_weight=0.25, null_area=1e4, kernel="gm")
+    model = MixtureFix(
+        fm,
+        hypotheses=1,
+        null_weight=0.25,
+        null_area=1e4,
+        kernel="gm",
+        choose_by="kernel",
+    )
     evidence = OneFix([0.0, 0.0], support=4, cov=np.zeros((2, 2)))
     # One hypothesis, covariance 4/4 + 1 = 2 I; at 2 m its whitened error² is 2,
     # and GM's loss c²e²/(2(c² + e²)) = 1/3 takes the place of e²/2 = 1.
