@@ -4,6 +4,10 @@ coarsely?) and iSAM2 that never relinearises (a past fix keeps the weight it
 had when it arrived, as a filter's past weights are spent).
 
     CVGRAPH_DATA=… PYTHONPATH=. python benchmarks/graph_vs_filter.py --seeds 0,1,2
+
+Measured (README, "Estimator × measurement model"; hard seeds 0–2, default
+seed 0): iSAM2 never relinearised is within 1–2 % of the filter with 5000
+particles; relinearising is most of iSAM2's edge, particle count the rest.
 """
 
 from __future__ import annotations
