@@ -8,6 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from cvgraph.config import load_config
+from cvgraph.graph import FactorGraphLocalizer
 
 HARD = Path(__file__).parents[1] / "configs/hard.yaml"
 # name -> (config file, overrides): the default varied city, its grid style,
@@ -27,15 +28,16 @@ def study_parser(doc: str, seeds: str = "0,1,2", regime: str = "default"):
     return ap
 
 
-def graph_method(model_of: Callable, mode: str = "isam2", localizer=None):
-    """A method factory: the graph (``localizer`` class, default
-    ``FactorGraphLocalizer``) in ``mode`` with the model ``model_of(cfg)``."""
-    from cvgraph.graph import FactorGraphLocalizer
-
-    cls = localizer or FactorGraphLocalizer
+def graph_method(
+    model_of: Callable, mode: str = "isam2", localizer=FactorGraphLocalizer
+):
+    """A method factory: the graph (``localizer`` class) in ``mode`` with the
+    model ``model_of(cfg)``."""
 
     def build(cfg, amap, rng, step_s):
-        return cls.from_config(cfg.graph, mode, step_s, cfg.ppf, model_of(cfg), amap)
+        return localizer.from_config(
+            cfg.graph, mode, step_s, cfg.ppf, model_of(cfg), amap
+        )
 
     return build
 

@@ -77,3 +77,10 @@ def positive_int(value: object, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise CvgraphError(f"{name}: must be an integer ≥ 1, got {value!r}")
     return int(value)
+
+
+def one_of(value: object, choices: tuple[str, ...], name: str) -> str:
+    """``value`` when it is one of ``choices``."""
+    if value not in choices:
+        raise CvgraphError(f"{name}: '{value}' is not one of {', '.join(choices)}")
+    return value

@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 
 from ._config import settings_for
-from ._validate import positive, positive_int
+from ._validate import one_of, positive, positive_int
 from .aerial_map import AerialMap
 from .errors import CvgraphError
 from .evidence import Evidence
@@ -130,12 +130,7 @@ class MixtureFix:
     ) -> None:
         self.kernel = check_kernel(kernel, "MixtureFix kernel")
         self.kernel_width = kernel_width
-        if choose_by not in CHOICES:
-            raise CvgraphError(
-                f"MixtureFix choose_by: '{choose_by}' is not one of "
-                + ", ".join(CHOICES)
-            )
-        self.choose_by = choose_by
+        self.choose_by = one_of(choose_by, CHOICES, "MixtureFix choose_by")
         hypotheses = positive_int(hypotheses, "MixtureFix hypotheses")
         self.fixes = replace(fixes or FixModel(), clusters=hypotheses)
         self.null_weight = positive(null_weight, "MixtureFix null_weight")

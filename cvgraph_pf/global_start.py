@@ -100,9 +100,7 @@ class GlobalStart:
             rows = born == b
             lo, hi = sorted((int(b), at))
             drift = self.drift[hi] - self.drift[lo]
-            widened = replace(
-                mix, covs=mix.covs + drift, kernel=None, choose_by="kernel"
-            )
+            widened = replace(mix, covs=mix.covs + drift, kernel=None)
             out[rows] = widened.log_density(starts[rows] + self.offset[at])
         return out
 

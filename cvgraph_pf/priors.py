@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import one_of
 from .errors import CvgraphError
 from .fixes import Fix
 from .kernels import robust_loss
@@ -63,37 +64,43 @@ class MixturePrior:
     choose_by: str = "kernel"
 
     def __post_init__(self) -> None:
-        if self.choose_by not in CHOICES:
-            raise CvgraphError(
-                f"MixturePrior choose_by: '{self.choose_by}' is not one of "
-                + ", ".join(CHOICES)
-            )
+        one_of(self.choose_by, CHOICES, "MixturePrior choose_by")
 
-    def log_terms(self, points: np.ndarray, kernel: bool = True) -> np.ndarray:
-        """``(len(points), C + 1)``: the log of each hypothesis' term of the
-        density at each point (under the kernel unless ``kernel`` is False),
-        the null last."""
+    def _parts(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each hypothesis' log weight over its normaliser ``(C,)`` and its
+        squared Mahalanobis distance at each point ``(len(points), C)``."""
         pts = np.atleast_2d(points)
-        out = np.empty((len(pts), len(self.weights) + 1))
+        maha2 = np.empty((len(pts), len(self.weights)))
+        consts = np.empty(len(self.weights))
         for c, (mu, cov, w) in enumerate(
             zip(self.means, self.covs, self.weights, strict=True)
         ):
             d = pts - mu
-            maha2 = np.einsum("ij,jk,ik->i", d, np.linalg.inv(cov), d)
+            maha2[:, c] = np.einsum("ij,jk,ik->i", d, np.linalg.inv(cov), d)
             log_norm = np.log(2 * np.pi) + 0.5 * np.linalg.slogdet(cov)[1]
-            loss = robust_loss(
-                maha2, self.kernel if kernel else None, self.kernel_width
-            )
-            out[:, c] = np.log(w) - log_norm - loss
-        out[:, -1] = np.log(self.null_weight / self.null_area)
-        return out
+            consts[c] = np.log(w) - log_norm
+        return consts, maha2
+
+    def _with_null(self, terms: np.ndarray) -> np.ndarray:
+        null = np.full((len(terms), 1), np.log(self.null_weight / self.null_area))
+        return np.hstack([terms, null])
+
+    def _terms(self, consts: np.ndarray, maha2: np.ndarray) -> np.ndarray:
+        loss = robust_loss(maha2, self.kernel, self.kernel_width)
+        return self._with_null(consts - loss)
+
+    def log_terms(self, points: np.ndarray) -> np.ndarray:
+        """``(len(points), C + 1)``: the log of each hypothesis' term of the
+        density at each point, the null last."""
+        return self._terms(*self._parts(points))
 
     def log_density(self, points: np.ndarray) -> np.ndarray:
         """The log of the mixture's density at each point ``(M, 2)`` (under
         ``"gaussian"``, of the term of each point's hypothesis)."""
-        terms = self.log_terms(points)
+        consts, maha2 = self._parts(points)
+        terms = self._terms(consts, maha2)
         if self.choose_by == "gaussian" and self.kernel is not None:
-            chosen = self.log_terms(points, kernel=False).argmax(axis=1)
+            chosen = self._with_null(consts - 0.5 * maha2).argmax(axis=1)
             return terms[np.arange(len(terms)), chosen]
         top = terms.max(axis=1)
         return top + np.log(np.exp(terms - top[:, None]).sum(axis=1))
