@@ -25,7 +25,7 @@ from .errors import CvgraphError
 from .evidence import as_evidence
 from .filter import ParticleFilter
 from .likelihoods import Update
-from .resampling import ess, sus, sus_rows
+from .resampling import ess_rows, sus, sus_rows
 from .state import Belief, Gaussian, Motion
 
 
@@ -83,23 +83,28 @@ class BatchedFilters:
             z = np.empty((len(moving), m, 2))
             for i, r in enumerate(moving):  # each run's own draws, as alone
                 filters[r].rng.standard_normal(out=z[i])
-            chol_t = np.stack([motions[r].chol.T for r in moving])
-            delta = np.stack([motions[r].delta for r in moving])
+            chol = motions[moving[0]].chol
+            if all(motions[r].chol is chol for r in moving):  # one noise model
+                noise = np.matmul(z, chol.T)
+            else:
+                noise = np.matmul(z, np.array([motions[r].chol.T for r in moving]))
+            delta = np.array([motions[r].delta for r in moving])
             if len(moving) == len(filters):
                 p += delta[:, None, :]
-                p += np.matmul(z, chol_t)
+                p += noise
             else:
                 p[moving] += delta[:, None, :]
-                p[moving] += np.matmul(z, chol_t)
+                p[moving] += noise
         evidence = as_evidence(filters[0].aerial_map, q)
         log_w, rows, fixes = self._weigh(evidence, self._updates(evidence))
         if rows:  # the lone filter's normalisation, every run at once
             top = log_w.max(axis=1)
             w = np.exp(log_w - top[:, None])
-            log_w -= (top + np.log(w.sum(axis=1)))[:, None]
+            total = w.sum(axis=1)
+            log_w -= (top + np.log(total))[:, None]
             self._log_w[rows] = log_w
-            for i, r in enumerate(rows):
-                filters[r]._set_info(fixes[i], None, False, ess(w[i], validate=False))
+            for i, e in enumerate(ess_rows(w, total)):
+                filters[rows[i]]._set_info(fixes[i], None, False, e)
         if self._sus:
             idx = sus_rows(np.exp(self._log_w), [f.rng for f in filters])
             idx += self._row_starts  # ancestors as rows of all runs' particles
@@ -117,7 +122,7 @@ class BatchedFilters:
         lone filter's fallback (``ParticleFilter._weighed``'s very checks)."""
         filters = self.filters
         if all(u is not None and u.log_w is not None for u in updates):
-            ll = np.stack([np.asarray(u.log_w, dtype=np.float64) for u in updates])
+            ll = np.array([u.log_w for u in updates], dtype=np.float64)
             if ll.shape == self._log_w.shape and (ll < np.inf).all():
                 log_w = self._log_w + ll
                 if np.isfinite(log_w.max(axis=1)).all():  # the common step
@@ -159,6 +164,6 @@ class BatchedFilters:
         d = self._particles - mean[:, None, :]
         cov = np.matmul((d * w[:, :, None]).transpose(0, 2, 1), d)
         return [
-            Belief(mean[r], cov[r], f._fix, f._degenerate, f._reason, f._ess)
+            Belief.of_arrays(mean[r], cov[r], f._fix, f._degenerate, f._reason, f._ess)
             for r, f in enumerate(self.filters)
         ]

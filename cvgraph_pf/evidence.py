@@ -9,6 +9,7 @@ object never repeat work. ``cvgraph.evidence`` provides a FAISS-backed one.
 
 from __future__ import annotations
 
+from itertools import pairwise
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -38,6 +39,11 @@ class Evidence(Protocol):
     def fixes(self, k: int, bandwidth: float) -> tuple[Fix, ...]:
         """Mean-shift fixes from the top-``k`` geotags, largest cluster first."""
         ...
+
+
+# A fresh step's rows spanning fewer than this many times the number asked go
+# through a table over their span rather than a sort.
+DENSE_SPAN = 64
 
 
 class DescriptorEvidence:
@@ -78,9 +84,12 @@ class DescriptorEvidence:
         if cuts is None or not len(cuts):
             dots = block @ self._q
         else:
-            dots = np.concatenate([b @ self._q for b in np.split(block, cuts)])
+            dots = np.empty(len(block), dtype=self._q.dtype)
+            bounds = [0, *np.asarray(cuts).tolist(), len(block)]
+            for a, b in pairwise(bounds):
+                np.matmul(block[a:b], self._q, out=dots[a:b])
         sq = amap.sq_norms[rows] + self._q_sq - 2.0 * dots.astype(np.float64)
-        return np.sqrt(np.clip(sq, 0.0, None))
+        return np.sqrt(np.maximum(sq, 0.0))
 
     def distances(self, indices: np.ndarray) -> np.ndarray:
         self._require_valid()
@@ -110,6 +119,9 @@ class DescriptorEvidence:
         if self._all:
             return self._dist[idx]
         flat = idx.reshape(-1)
+        lo, hi = (int(flat.min()), int(flat.max())) if len(flat) else (0, -1)
+        if not len(self._rows) and hi - lo < DENSE_SPAN * max(1, len(flat)):
+            return self._fresh_in_turn(idx, lo, hi)
         order = np.argsort(flat, kind="stable")  # equal rows stay in asking order
         ranked = flat[order]
         first = np.empty(len(ranked), dtype=bool)
@@ -129,6 +141,22 @@ class DescriptorEvidence:
             order = np.argsort(rows_all, kind="stable")
             self._rows, self._vals = rows_all[order], vals_all[order]
         return self._vals[np.searchsorted(self._rows, flat)].reshape(idx.shape)
+
+    def _fresh_in_turn(self, idx: np.ndarray, lo: int, hi: int) -> np.ndarray:
+        """``distances_in_turn`` on a step nothing has asked yet, its rows
+        spanning ``lo..hi``: a table over that span instead of a sort."""
+        asker = np.full(hi - lo + 1, len(idx), dtype=np.intp)
+        for r in range(len(idx) - 1, -1, -1):  # the first asker writes last
+            asker[idx[r] - lo] = r
+        at = np.flatnonzero(asker < len(idx))
+        by = asker[at]
+        order = np.argsort(by, kind="stable")  # by asker, rows ascending
+        by = by[order]
+        cuts = np.flatnonzero(by[1:] != by[:-1]) + 1  # one block per asker
+        table = np.empty(len(asker))
+        table[at[order]] = self._compute(at[order] + lo, cuts)
+        self._rows, self._vals = at + lo, table[at]
+        return table[idx - lo]
 
     def all_distances(self) -> np.ndarray:
         """Distances to every aerial image (computed once)."""

@@ -86,16 +86,23 @@ def sus_rows(weights: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray
     drawing from ``rngs[r]``: the indices R calls of ``sus`` would give (the
     same sums, row by row), with one pass of arithmetic for all rows."""
     w = np.asarray(weights, dtype=np.float64)
-    with np.errstate(over="ignore"):
+    r, n = w.shape
+    if w.max(initial=0.0) < np.finfo(np.float64).max / n:  # no sum can overflow
         total = w.sum(axis=1)
+    else:
+        with np.errstate(over="ignore"):
+            total = w.sum(axis=1)
     if not np.isfinite(total).all():  # the lone path rescales such rows
         pairs = zip(w, rngs, strict=True)
         return np.stack([sus(row, g, validate=False) for row, g in pairs])
     cs = _cumulative(w / total[:, None])
-    n = w.shape[1]
     offsets = np.array([g.random() for g in rngs])
     positions = (offsets[:, None] + np.arange(n)) / n
-    return np.stack([_pick(c, x) for c, x in zip(cs, positions, strict=True)])
+    np.minimum(positions, _BELOW_ONE, out=positions)  # what _pick does
+    out = np.empty((r, n), dtype=np.intp)
+    for i in range(r):
+        out[i] = cs[i].searchsorted(positions[i], side="right")
+    return out
 
 
 # Systematic resampling (Kitagawa 1996) is the same scheme as SUS under another
@@ -151,3 +158,11 @@ def ess(weights: object, validate: bool = True) -> float:
     """Effective sample size ``1 / Σ wᵢ²`` of the normalised weights."""
     w = _normalised(weights, validate)
     return float(1.0 / np.dot(w, w))
+
+
+def ess_rows(weights: np.ndarray, totals: np.ndarray) -> list[float]:
+    """``ess`` of each row of weights ``(R, M)`` whose sums ``totals (R,)``
+    are finite and positive (``w.sum(axis=1)``): what R calls of ``ess``
+    give, without checking each row again."""
+    w = weights / totals[:, None]
+    return [float(1.0 / np.dot(row, row)) for row in w]

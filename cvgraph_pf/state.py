@@ -142,6 +142,27 @@ class Belief:
         object.__setattr__(self, "mean", mean)
         object.__setattr__(self, "cov", cov)
 
+    @classmethod
+    def of_arrays(
+        cls,
+        mean: np.ndarray,
+        cov: np.ndarray,
+        fix: Fix | None,
+        degenerate: bool,
+        reason: str | None,
+        ess: float,
+    ) -> Belief:
+        """A belief from float64 arrays of shapes (2,) and (2, 2), as an
+        estimator's own arithmetic makes them: no checks, no copies."""
+        out = object.__new__(cls)
+        for name, value in zip(
+            ("mean", "cov", "fix", "degenerate", "reason", "ess"),
+            (mean, cov, fix, degenerate, reason, ess),
+            strict=True,
+        ):
+            object.__setattr__(out, name, value)
+        return out
+
     @property
     def std(self) -> np.ndarray:
         """Standard deviation on x and y (m)."""

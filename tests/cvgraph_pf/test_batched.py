@@ -94,15 +94,30 @@ def test_runs_must_share_map_model_and_resampling():
         )
 
 
-def test_distances_in_turn_are_the_distances_each_asker_would_get():
-    world = toy_world(n_steps=40, dim=64, query_noise=0.4, seed=2)
+@pytest.mark.parametrize(
+    ("n_images", "n_asked", "known_before"),
+    [
+        (40, 300, True),  # rows asked earlier in the step: the merge by sort
+        (40, 300, False),  # a fresh step over a short span: the table
+        (50_000, 4, False),  # a fresh step over a wide span: the sort again
+    ],
+)
+def test_distances_in_turn_are_the_distances_each_asker_would_get(
+    n_images, n_asked, known_before
+):
     rng = np.random.default_rng(4)
-    asks = rng.integers(0, len(world.aerial_map), size=(5, 300))
+    amap = pf.AerialMap(
+        rng.uniform(0, 1000, (n_images, 2)),
+        rng.normal(size=(n_images, 64)).astype(np.float32),
+    )
+    query = rng.normal(size=64).astype(np.float32)
+    asks = rng.integers(0, n_images, size=(5, n_asked))
     asks[3] = asks[1]  # an asker with nothing new
-    one = pf.DescriptorEvidence(world.aerial_map, world.queries[7])
-    many = pf.DescriptorEvidence(world.aerial_map, world.queries[7])
-    for ev in (one, many):
-        ev.distances(asks[0, :40])  # rows known before the turn
+    one = pf.DescriptorEvidence(amap, query)
+    many = pf.DescriptorEvidence(amap, query)
+    if known_before:
+        for ev in (one, many):
+            ev.distances(asks[0, :40])
     want = np.stack([one.distances(a) for a in asks])
     got = many.distances_in_turn(asks)
     np.testing.assert_array_equal(got, want)
