@@ -1,5 +1,6 @@
 """cvgraph_pf — the particle filter of Dixit, Verma & Tokekar for cross-view
-localisation (PPF and CAPF), standalone: numpy, scipy and scikit-learn only."""
+localisation (PPF and CAPF), standalone: numpy, scipy and scikit-learn (and
+numba, where installed, for the nearest-tile walk; the KD-tree otherwise)."""
 
 from ._config import settings_for
 from .aerial_map import AerialMap

@@ -9,12 +9,9 @@ from ._validate import check_finite, float_array
 from .errors import CvgraphError
 
 CHUNK = 1 << 16  # rows per pass when checking and measuring the descriptors
-# Queries of this many points or more go through the grid cells. A CAPF step
-# on a drive's first pass (one run each, this project's 2-core machine): 200
-# particles 0.20 ms by the tree against 0.37 ms through cells that must be
-# built (benchmarks/bench_scale.py, 10⁴ tiles); 1000 particles 0.54 ms
-# against 0.45 ms (benchmarks/bench_pf_step.py).
-CELL_QUERY = 500
+# Queries of fewer points go to the KD-tree (the walks' bookkeeping costs
+# about what a few tree descents do).
+WALK_MIN = 16
 
 
 class AerialMap:
@@ -69,7 +66,7 @@ class AerialMap:
             )
         self.sq_norms.setflags(write=False)
         self._tree = cKDTree(self.xy)
-        self._cells = None  # built on the first nearest_index
+        self._walks = None  # built on the first nearest_index (False: none)
 
     def __len__(self) -> int:
         return self.xy.shape[0]
@@ -96,23 +93,26 @@ class AerialMap:
 
     def nearest_index(self, points: np.ndarray) -> np.ndarray:
         """Index of the aerial image nearest each point ``(M, 2)`` — what
-        ``nearest`` gives. Many points at once (several runs' particles, or
-        a large cloud) are answered by rasterised grid cells
-        (``cvgraph_pf.nearest``: a lookup or a few candidates per point
-        instead of a tree descent); fewer by the KD-tree itself, since a
-        cell costs more to build than a few hundred descents on a drive that
-        keeps reaching new places."""
-        if len(points) < CELL_QUERY:
+        ``nearest`` gives. Answered by walks on local Delaunay triangulations
+        (``cvgraph_pf.nearest``: a few steps a point instead of a tree descent)
+        where numba is installed, else by the KD-tree."""
+        if len(points) < WALK_MIN:
             return self._tree.query(points)[1]
-        if self._cells is None:
-            from .nearest import CellIndex
+        if self._walks is None:
+            from .nearest import BLOCK_SPACINGS, LocalWalks, walk_kernel
 
-            sample = self.xy[:: max(1, len(self) // 2000)]
-            k = min(2, len(self))
-            gaps = self._tree.query(sample, k=k)[0]
-            spacing = float(np.median(gaps[:, -1])) if k > 1 else 1.0
-            self._cells = CellIndex(self.xy, self._tree, max(2.0 * spacing, 1e-3))
-        return self._cells.query(points)
+            if walk_kernel() is None:
+                self._walks = False
+            else:
+                sample = self.xy[:: max(1, len(self) // 2000)]
+                k = min(2, len(self))
+                gaps = self._tree.query(sample, k=k)[0]
+                spacing = float(np.median(gaps[:, -1])) if k > 1 else 1.0
+                block = BLOCK_SPACINGS * max(spacing, 1e-3)
+                self._walks = LocalWalks(self.xy, self._tree, block)
+        if self._walks is False:
+            return self._tree.query(points)[1]
+        return self._walks.query(points)
 
     def within(self, point: np.ndarray, radius: float) -> np.ndarray:
         """Indices of the aerial images within ``radius`` metres of ``point``."""

@@ -1,185 +1,220 @@
-"""Exact nearest aerial image of many points, by grid cells.
+"""Exact nearest aerial image of many points, by walks on local triangulations.
 
-A KD-tree answers each point on its own (≈ 0.27 µs a point on the toy
-drive), while a filter's particles crowd into a few square metres.
-``CellIndex`` keeps, for every grid cell near where queries have been, the
-images that can be nearest to any point of that cell — by the triangle
-inequality, those within d₀ + 2h of the cell's centre, d₀ the centre's
-nearest-image distance and h the cell's half diagonal. Cells are built a
-block of ``block × block`` at a time, for all of a query's new blocks at
-once with one KD-tree query, since a drive reaches a few new cells every
-step and building them one call at a time cost about what the lookups
-saved. Each cell is rasterised into ``k × k`` squares (8 × 8): a square
-whose four corners have one and the same nearest image (each strictly
-nearer it than to any other) lies wholly inside that image's Voronoi
-region, since the region is convex, so every point in it gets that image by
-one lookup. A point in any other square takes an argmin over its cell's few
-candidates; a cell with too many candidates (far from every image) is
-answered by the KD-tree. The answer is the KD-tree's (ties between exactly
-equidistant images aside).
+A KD-tree answers each point on its own (≈ 0.4 µs a point), while a filter's
+particles crowd into a few square metres and move a little each step.
+``LocalWalks`` cuts the plane into square blocks of side ``L`` and, the first
+time a point lands in a block, triangulates (Delaunay) the images within
+``R = L/√2 + L/2`` of the block's centre. A walk on that triangulation moves
+from its current image to whichever neighbour is nearer the point until none
+is; on a Delaunay triangulation that image is the nearest of the disc's
+images. It is the nearest of the whole map when its distance is at most
+``R − |q − c|`` (every image outside the disc is farther than that from the
+point ``q``); otherwise — a point far from every image — and for a block that
+cannot be triangulated (fewer than three images, or all on a line), the
+KD-tree answers. Each walk starts where the previous point's ended, so a
+cloud costs a few steps a point. Exact ties go to the lowest index, as do
+coincident images (which the triangulation keeps as one).
+
+The walk is compiled by numba where numba is installed; without it
+``AerialMap.nearest_index`` is the KD-tree's (the same answers).
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
-from scipy.spatial import cKDTree
+from scipy.spatial import Delaunay, QhullError, cKDTree
 
 OFFSET = 1 << 30  # block coordinates shifted to be non-negative in the key
-MIXED = -1  # a raster square that more than one image's region reaches
-SLOT_BITS = 12  # blocks a direct-mapped table remembers (at most)
-HASH = np.uint64(0x9E3779B97F4A7C15)  # Fibonacci hashing of the block keys
+BLOCK_SPACINGS = 128  # a block's side in median nearest-image spacings
+FEW_BLOCKS = 4  # blocks found by comparison before sorting the points' keys
+NO_BLOCK = -1  # a block the walk cannot answer (the KD-tree does)
 
 
-class CellIndex:
-    """Nearest-image lookups for ``xy (N, 2)`` (with its ``tree``), in cells
-    of ``cell`` metres rasterised ``k × k`` and built ``block × block`` at a
-    time, at most ``max_candidates`` images a cell."""
+@functools.cache
+def walk_kernel():
+    """The compiled walk, or None without numba."""
+    try:
+        import numba
+    except ImportError:
+        return None
 
-    def __init__(
-        self,
-        xy: np.ndarray,
-        tree: cKDTree,
-        cell: float,
-        max_candidates: int = 24,
-        k: int = 8,
-        block: int = 8,
-    ) -> None:
-        self.tree, self.cell, self.width = tree, float(cell), int(max_candidates)
-        self.k, self._sub, self.block = int(k), self.cell / int(k), int(block)
-        # A sentinel image at infinity pads the candidate rows (the KD-tree's
-        # own index for "no neighbour"); x and y apart, since gathering
-        # scalars is several times quicker than gathering rows.
-        self._x = np.r_[xy[:, 0], np.inf]
-        self._y = np.r_[xy[:, 1], np.inf]
-        self._sentinel = len(xy)
-        grid = np.arange(self.k + 1) * self._sub
-        self._corners = np.stack(np.meshgrid(grid, grid, indexing="ij"), -1)
-        self._corners = self._corners.reshape(-1, 2)
-        local = np.arange(self.block)
-        self._local = np.stack(np.meshgrid(local, local, indexing="ij"), -1)
-        self._local = self._local.reshape(-1, 2)
-        self._blocks: dict[int, int] = {}  # block key -> its first cell row
-        cells = 16 * self.block * self.block
-        self._cand = np.full((cells, self.width), self._sentinel, dtype=np.intp)
-        # Candidates per row; 0 for a cell with too many (the KD-tree's), since
-        # every other cell holds at least the image nearest its centre.
-        self._count = np.zeros(cells, dtype=np.intp)
-        self._label = np.full((cells, self.k * self.k), MIXED, dtype=np.int32)
-        self._used = 0
-        self._slot_key = np.full(1 << SLOT_BITS, -1, dtype=np.int64)  # no key is -1
-        self._slot_row = np.zeros(1 << SLOT_BITS, dtype=np.intp)
+    @numba.njit(cache=True, nogil=True)
+    def walk(pts, block_of, start, cx, cy, radius, vx, vy, vg, ptr, nbr, tptr, twin,
+             gx, gy, out):  # fmt: skip
+        prev = -1
+        cur = -1
+        for i in range(pts.shape[0]):
+            b = block_of[i]
+            if b < 0:
+                out[i] = -1
+                continue
+            if b != prev:
+                if prev >= 0:
+                    start[prev] = cur
+                cur = start[b]
+                prev = b
+            px = pts[i, 0]
+            py = pts[i, 1]
+            dx = vx[cur] - px
+            dy = vy[cur] - py
+            best = dx * dx + dy * dy
+            while True:  # to the neighbour nearest the point while one is nearer
+                nxt = -1
+                g = vg[cur]
+                for j in range(ptr[cur], ptr[cur + 1]):
+                    n = nbr[j]
+                    dx = vx[n] - px
+                    dy = vy[n] - py
+                    d = dx * dx + dy * dy
+                    if d < best:
+                        best = d
+                        nxt = n
+                    elif d == best and vg[n] < g:  # on the last pass: a tie
+                        g = vg[n]
+                if nxt < 0:
+                    break
+                cur = nxt
+            for j in range(tptr[cur], tptr[cur + 1]):  # images the mesh merged
+                t = twin[j]
+                dx = gx[t] - px
+                dy = gy[t] - py
+                d = dx * dx + dy * dy
+                if d < best or (d == best and t < g):
+                    best = d
+                    g = t
+            ex = px - cx[b]
+            ey = py - cy[b]
+            room = radius - np.sqrt(ex * ex + ey * ey)
+            out[i] = g if room > 0.0 and best <= room * room else -1
+        if prev >= 0:
+            start[prev] = cur
+
+    return walk
+
+
+class _Pool:
+    """A growable 1-D array (capacity doubling): ``append`` returns the offset."""
+
+    def __init__(self, dtype) -> None:
+        self._a = np.zeros(1024, dtype=dtype)
+        self.n = 0
+
+    def append(self, values: np.ndarray) -> int:
+        at, end = self.n, self.n + len(values)
+        if end > len(self._a):
+            grown = np.zeros(max(end, 2 * len(self._a)), dtype=self._a.dtype)
+            grown[: self.n] = self._a[: self.n]
+            self._a = grown
+        self._a[at:end] = values
+        self.n = end
+        return at
+
+    @property
+    def array(self) -> np.ndarray:
+        return self._a
+
+
+class LocalWalks:
+    """Nearest-image lookups for ``xy (N, 2)`` (with its ``tree``) by walks on
+    the triangulations of blocks of ``block`` metres, built on first visit."""
+
+    def __init__(self, xy: np.ndarray, tree: cKDTree, block: float) -> None:
+        self.tree, self.block = tree, float(block)
+        self.radius = self.block * (np.sqrt(0.5) + 0.5)
+        self._x = np.ascontiguousarray(xy[:, 0])
+        self._y = np.ascontiguousarray(xy[:, 1])
+        self._blocks: dict[int, int] = {}  # block key -> block id (or NO_BLOCK)
+        self._start = _Pool(np.intp)  # per block: the vertex a walk starts from
+        self._cx, self._cy = _Pool(np.float64), _Pool(np.float64)
+        # Per vertex of every block: coordinates, image, neighbours, merged twins.
+        self._vx, self._vy = _Pool(np.float64), _Pool(np.float64)
+        self._vg = _Pool(np.intp)
+        self._ptr, self._nbr = _Pool(np.intp), _Pool(np.intp)
+        self._tptr, self._twin = _Pool(np.intp), _Pool(np.intp)
+        self._ptr.append(np.zeros(1, np.intp))
+        self._tptr.append(np.zeros(1, np.intp))
+        self._walk = walk_kernel()
 
     def query(self, points: np.ndarray) -> np.ndarray:
         """The index of the image nearest each point ``(M, 2)``."""
-        pts = np.asarray(points, dtype=np.float64)
-        corner = np.floor(pts / self.cell)
-        ij = corner.astype(np.int64)
-        blk = ij // self.block
-        local = ij - blk * self.block
-        blk += OFFSET
-        keys = blk[:, 0] * (2 * OFFSET) + blk[:, 1]
-        per_point = self._rows_of(keys)
-        per_point += local[:, 0] * self.block + local[:, 1]
-        uv = np.floor((pts - corner * self.cell) / self._sub).astype(np.intp)
-        np.minimum(uv, self.k - 1, out=uv)  # round-off at a cell's far edge
-        np.maximum(uv, 0, out=uv)
-        square = (per_point * self.k + uv[:, 0]) * self.k + uv[:, 1]
-        best = self._label.reshape(-1)[square].astype(np.intp)
-        rest = np.flatnonzero(best == MIXED)
-        if len(rest):
-            best[rest] = self._by_candidates(pts[rest], per_point[rest])
-        return best
+        pts = np.ascontiguousarray(points, dtype=np.float64)
+        ij = np.floor(pts / self.block).astype(np.int64) + OFFSET
+        keys = ij[:, 0] * (2 * OFFSET) + ij[:, 1]
+        block_of = np.empty(len(keys), dtype=np.intp)
+        rest = keys
+        for _ in range(FEW_BLOCKS):  # a cloud lies in a block or two
+            if not len(rest):
+                break
+            key = rest[0]
+            block_of[keys == key] = self._block_id(int(key))
+            rest = rest[rest != key]
+        else:  # points spread over many blocks
+            uniq, inverse = np.unique(keys, return_inverse=True)
+            ids = np.array([self._block_id(k) for k in uniq.tolist()], np.intp)
+            block_of = ids[inverse.reshape(-1)]
+        out = np.empty(len(pts), dtype=np.intp)
+        a = self._arrays()
+        self._walk(pts, block_of, *a, self._x, self._y, out)
+        far = np.flatnonzero(out < 0)
+        if len(far):
+            out[far] = self.tree.query(pts[far])[1]
+        return out
 
-    def _rows_of(self, keys: np.ndarray) -> np.ndarray:
-        """Each block key's first cell row, built where new: a direct-mapped
-        table of recent blocks answers most keys at once, the dictionary the
-        rest."""
-        slot = (keys.view(np.uint64) * HASH) >> np.uint64(64 - SLOT_BITS)
-        slot = slot.astype(np.intp)
-        per_point = self._slot_row[slot]
-        miss = self._slot_key[slot] != keys
-        if miss.any():
-            uniq, inverse = np.unique(keys[miss], return_inverse=True)
-            rows = np.array([self._blocks.get(k, -1) for k in uniq.tolist()], np.intp)
-            new = rows < 0
-            if new.any():
-                rows[new] = self._add(uniq[new])
-            per_point[miss] = rows[inverse.reshape(-1)]
-            self._slot_key[slot[miss]] = keys[miss]
-            self._slot_row[slot[miss]] = per_point[miss]
-        return per_point
-
-    def _by_candidates(self, pts: np.ndarray, per_point: np.ndarray) -> np.ndarray:
-        # Only as many columns as the fullest cell: the rest is padding.
-        width = max(1, int(self._count[per_point].max()))
-        cand = self._cand[per_point, :width]
-        dx = self._x[cand] - pts[:, :1]
-        dy = self._y[cand] - pts[:, 1:]
-        best = cand[np.arange(len(pts)), (dx * dx + dy * dy).argmin(axis=1)]
-        far = self._count[per_point] == 0
-        if far.any():
-            best[far] = self.tree.query(pts[far])[1]
-        return best
-
-    def _add(self, keys: np.ndarray) -> np.ndarray:
-        """Build every cell of the blocks ``keys`` (new, unique) in one pass;
-        each block's first cell row."""
-        per_block = self.block * self.block
-        n = len(keys) * per_block
-        bx, by = np.divmod(keys, 2 * OFFSET)
-        first = (np.stack([bx, by], axis=1) - OFFSET) * self.block
-        ij = (first[:, None, :] + self._local[None]).reshape(-1, 2)
-        origin = ij.astype(np.float64) * self.cell
-        centre = origin + 0.5 * self.cell
-        # One more neighbour than a cell may hold tells a full cell apart.
-        dist, near = self.tree.query(centre, k=self.width + 1)
-        reach = dist[:, :1] + self.cell * np.sqrt(2.0)
-        reach += 1e-9 * np.maximum(1.0, dist[:, :1])
-        inside = dist <= reach
-        full = inside[:, -1]
-        cand = np.where(inside[:, :-1], near[:, :-1], self._sentinel)
-        cand.sort(axis=1)  # ties go to the lowest index; padding stays last
-        while self._used + n > len(self._cand):  # grow by doubling
-            self._cand = np.vstack(
-                [self._cand, np.full_like(self._cand, self._sentinel)]
-            )
-            self._count = np.r_[self._count, np.zeros_like(self._count)]
-            self._label = np.vstack([self._label, np.full_like(self._label, MIXED)])
-        rows = np.arange(self._used, self._used + n)
-        self._cand[rows] = cand
-        self._count[rows] = np.where(full, 0, inside[:, :-1].sum(axis=1))
-        ok = ~full
-        if ok.any():
-            self._label[rows[ok]] = self._raster(origin[ok], rows[ok])
-        self._used += n
-        starts = rows[::per_block]
-        self._blocks.update(zip(keys.tolist(), starts.tolist(), strict=True))
-        return starts
-
-    def _raster(self, origin: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """For cells ``rows`` with corners at ``origin (n, 2)``: each square's
-        image where its four corners agree strictly, else MIXED."""
-        width = max(1, int(self._count[rows].max()))
-        cand = self._cand[rows, :width]  # padded with the image at infinity
-        # (cell, candidate, corner): reductions run over the candidates.
-        dx = (
-            self._x[cand][:, :, None]
-            - (origin[:, 0, None] + self._corners[:, 0])[:, None, :]
+    def _arrays(self) -> tuple:
+        pools = (self._start, self._cx, self._cy)
+        mesh = (self._vx, self._vy, self._vg, self._ptr, self._nbr, self._tptr)
+        return (
+            *(p.array for p in pools),
+            self.radius * (1.0 - 1e-9),  # round-off never claims an outside image
+            *(p.array for p in mesh),
+            self._twin.array,
         )
-        dy = (
-            self._y[cand][:, :, None]
-            - (origin[:, 1, None] + self._corners[:, 1])[:, None, :]
-        )
-        d2 = dx * dx + dy * dy
-        nearest = d2 == d2.min(axis=1)[:, None, :]
-        alone = nearest.sum(axis=1) == 1  # strictly nearer one image than any other
-        best = (nearest * cand[:, :, None]).sum(axis=1)
-        at = np.where(alone, best, MIXED).reshape(len(rows), self.k + 1, self.k + 1)
-        first = at[:, :-1, :-1]
-        pure = (
-            (first != MIXED)
-            & (first == at[:, 1:, :-1])
-            & (first == at[:, :-1, 1:])
-            & (first == at[:, 1:, 1:])
-        )
-        return np.where(pure, first, MIXED).astype(np.int32).reshape(len(rows), -1)
+
+    def _block_id(self, key: int) -> int:
+        got = self._blocks.get(key)
+        if got is None:
+            got = self._blocks[key] = self._build(key)
+        return got
+
+    def _build(self, key: int) -> int:
+        """Triangulate the images near block ``key``; its id, or NO_BLOCK."""
+        bi, bj = divmod(key, 2 * OFFSET)
+        centre = (np.array([bi, bj], dtype=np.float64) - OFFSET + 0.5) * self.block
+        near = np.asarray(self.tree.query_ball_point(centre, self.radius), np.intp)
+        if len(near) < 3:
+            return NO_BLOCK
+        near.sort()
+        pts = np.c_[self._x[near], self._y[near]]
+        try:
+            mesh = Delaunay(pts)
+        except QhullError:  # all on a line, or too few distinct images
+            return NO_BLOCK
+        indptr, nbrs = mesh.vertex_neighbor_vertices
+        base = self._vx.n
+        # Images the triangulation left out (coincident or all but so) become
+        # twins of the vertex Qhull gives them, checked when a walk ends there.
+        twin_of = np.full(len(near), -1, dtype=np.intp)
+        if len(mesh.coplanar):
+            twin_of[mesh.coplanar[:, 0]] = mesh.coplanar[:, 2]
+        order = np.argsort(twin_of, kind="stable")
+        order = order[twin_of[order] >= 0]
+        counts = np.bincount(twin_of[order], minlength=len(near))
+        self._vx.append(pts[:, 0])
+        self._vy.append(pts[:, 1])
+        self._vg.append(near)
+        self._ptr.append(indptr[1:] + self._nbr.n)
+        self._nbr.append(nbrs + base)
+        self._tptr.append(np.cumsum(counts) + self._twin.n)
+        self._twin.append(near[order])
+        # Walks start from the vertex nearest the centre (a merged image has
+        # no neighbours of its own, so never one of those).
+        vertex = np.ones(len(near), dtype=bool)
+        vertex[twin_of >= 0] = False
+        d2 = ((pts - centre) ** 2).sum(axis=1)
+        d2[~vertex] = np.inf
+        self._start.append(np.array([base + int(np.argmin(d2))], np.intp))
+        self._cx.append(centre[:1])
+        self._cy.append(centre[1:])
+        return self._start.n - 1

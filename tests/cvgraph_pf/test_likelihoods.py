@@ -174,9 +174,9 @@ def test_evidence_is_computed_once_and_only_where_needed(monkeypatch):
     assert computed == [needed, 500]  # one full pass for the top-k, shared
 
 
-def test_nearest_by_cells_is_the_kd_trees_answer():
-    """Grid cells with triangle-inequality candidates: the same nearest image
-    as the KD-tree for crowded, spread and far-off points."""
+def test_nearest_by_walks_is_the_kd_trees_answer():
+    """Walks on local triangulations: the KD-tree's nearest image for crowded,
+    spread and far-off points, across blocks, walking on from earlier calls."""
     rng = np.random.default_rng(4)
     along = np.arange(0, 400, 1.6)
     xy = np.r_[
@@ -185,16 +185,39 @@ def test_nearest_by_cells_is_the_kd_trees_answer():
     xy = xy + rng.uniform(-0.3, 0.3, xy.shape)
     amap = AerialMap(xy, np.zeros((len(xy), 4), np.float32))
     for spread in (0.5, 5.0, 40.0, 2000.0):
-        pts = xy[rng.integers(len(xy))] + rng.normal(0, spread, (500, 2))
-        np.testing.assert_array_equal(amap.nearest_index(pts), amap.nearest(pts)[0])
-    # Most raster squares near the images lie inside one Voronoi region, and
-    # points on the squares' corners and edges get the KD-tree's answer too.
-    cells = amap._cells
-    near = cells._count[: cells._used] > 0
-    assert (cells._label[: cells._used][near] >= 0).mean() > 0.8
-    edges = np.floor(xy[:50] / cells._sub) * cells._sub
-    half = np.array([cells._sub / 2, 0.0])
-    for pts in (edges, edges + half, edges + 1e-9):
-        np.testing.assert_array_equal(cells.query(pts), amap.nearest(pts)[0])
+        for _ in range(3):
+            pts = xy[rng.integers(len(xy))] + rng.normal(0, spread, (500, 2))
+            want = amap.nearest(pts)[0]
+            np.testing.assert_array_equal(amap.nearest_index(pts), want)
+    walks = amap._walks
+    assert len(walks._blocks) > 4  # several blocks were triangulated
     few = xy[:10] + 0.7  # a small query goes to the KD-tree itself
     np.testing.assert_array_equal(amap.nearest_index(few), amap.nearest(few)[0])
+
+
+def test_nearest_by_walks_on_awkward_maps():
+    """Images on one line (no triangulation: the KD-tree), fewer than three,
+    and coincident images (the lowest index, as a sorted argmin gives)."""
+    rng = np.random.default_rng(5)
+    line = np.c_[np.arange(0, 300, 2.0), np.zeros(150)]
+    pair = np.array([[0.0, 0.0], [3.0, 1.0]])
+    twins = rng.uniform(0, 100, (200, 2))
+    twins = np.r_[twins, twins[:50], twins[:20]]  # 70 images placed twice or more
+    for xy in (line, pair, twins):
+        amap = AerialMap(xy, np.zeros((len(xy), 4), np.float32))
+        pts = xy.mean(axis=0) + rng.normal(0, 30, (400, 2))
+        pts[: min(20, len(xy))] = xy[:20]  # on an image, coincident ones included
+        d2 = ((pts[:, None, :] - xy[None]) ** 2).sum(axis=2)
+        np.testing.assert_array_equal(amap.nearest_index(pts), d2.argmin(axis=1))
+
+
+def test_nearest_without_numba_is_the_kd_tree(monkeypatch):
+    import cvgraph_pf.nearest as nearest
+
+    monkeypatch.setattr(nearest, "walk_kernel", lambda: None)
+    rng = np.random.default_rng(6)
+    xy = rng.uniform(0, 100, (300, 2))
+    amap = AerialMap(xy, np.zeros((len(xy), 4), np.float32))
+    pts = rng.uniform(-20, 120, (200, 2))
+    np.testing.assert_array_equal(amap.nearest_index(pts), amap.nearest(pts)[0])
+    assert amap._walks is False
