@@ -1,6 +1,7 @@
 """A 50 000-step drive through the graph and the filters: is a step at the
 end as quick as one at the start, and what does the whole-drive smoother
-cost? (iSAM2 holding the whole drive, and with ``graph.window_steps`` 1000.)
+cost? (iSAM2 holding the whole drive, with ``graph.window_steps`` auto — the
+default: whole for 5000 steps, then restarted every 1000 — and with 1000.)
 
 The drive is cvgraph_pf's toy world (a wandering 2 m-a-step path, one aerial
 image per pose, place-code descriptors, D = 256; 50 000 aerial images), its
@@ -63,7 +64,8 @@ def main() -> None:
     run = draw_runs(world.truth, 1, 1.0, 4.0, seed=0)[0]
     truth = world.truth[1:]
     methods = {
-        "isam2": (FactorGraphLocalizer("isam2"), False),
+        "isam2": (FactorGraphLocalizer("isam2", window_steps=None), False),
+        "isam2_auto": (FactorGraphLocalizer("isam2"), False),
         "isam2_window1000": (FactorGraphLocalizer("isam2", window_steps=1000), False),
         "fixed_lag": (FactorGraphLocalizer("fixed_lag"), False),
         "pf_capf": (pf.ParticleFilter(world.aerial_map, pf.CAPF(), rng=0), False),

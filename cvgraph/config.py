@@ -175,8 +175,9 @@ class GraphConfig:
     choose_by: str = "gaussian"
     lag_s: float = 20.0  # fixed-lag window
     # iSAM2: start afresh from the newest node's marginal every so many steps
-    # (None: never; GTSAM's update grows with the nodes held, see README)
-    window_steps: int | None = None
+    # (GTSAM's update grows with the nodes held, see README); auto: hold the
+    # first 5000 steps whole, then every 1000; None: never
+    window_steps: int | str | None = "auto"
     gnc: bool = False  # the smoother with GNC (truncated least squares)
 
 

@@ -57,7 +57,7 @@ class FactorGraphLocalizer:
         gnc: bool = False,
         odometry: str = "point2",
         aerial_map: AerialMap | None = None,
-        window_steps: int | None = None,
+        window_steps: int | str | None = "auto",
     ) -> None:
         self.odometry = odometry
         self._nodes = node_type(odometry)
@@ -71,11 +71,8 @@ class FactorGraphLocalizer:
             )
         self.aerial_map = aerial_map
         self.lag_s, self.dt, self.gnc = lag_s, dt, gnc
-        if window_steps is not None and (
-            isinstance(window_steps, bool) or int(window_steps) < 1
-        ):
-            raise CvgraphError(f"graph.window_steps: {window_steps!r} is not ≥ 1")
-        self.window_steps = None if window_steps is None else int(window_steps)
+        self.window_steps = window_steps
+        self._hold, self._window = _restart_cadence(window_steps)
         self._online = mode != "smoother" or getattr(
             self.model, "needs_prediction", False
         )
@@ -208,10 +205,11 @@ class FactorGraphLocalizer:
         self._new_values = gtsam.Values()
         self._stamps = gtsam.FixedLagSmootherKeyTimestampMap()
         if (
-            self.window_steps is not None
+            self._hold is not None
             and self._online
             and self.mode != "fixed_lag"
-            and self.t - self._anchored_at >= self.window_steps
+            and self.t - self._anchored_at
+            >= (self._hold if self._anchored_at == 0 else self._window)
         ):
             self._reanchor(key)
         self._belief_mean, self._belief_cov = np.array(mean), np.array(cov)
@@ -293,6 +291,28 @@ class FactorGraphLocalizer:
                 inliers.add(graph.at(i))
         self.n_outliers = int((weights[n_known:] <= 0.5).sum())
         return values, inliers
+
+
+# graph.window_steps: auto holds a drive's first AUTO_HOLD_STEPS nodes in one
+# iSAM2 (every drive of the paper's length whole), then restarts every
+# AUTO_WINDOW_STEPS, so a long drive's step stays at its first steps' cost.
+AUTO_HOLD_STEPS, AUTO_WINDOW_STEPS = 5000, 1000
+
+
+def _restart_cadence(window_steps) -> tuple[int | None, int | None]:
+    """``graph.window_steps`` as (steps before the first restart, steps
+    between later ones); (None, None): iSAM2 holds the whole drive."""
+    if window_steps is None:
+        return None, None
+    if window_steps == "auto":
+        return AUTO_HOLD_STEPS, AUTO_WINDOW_STEPS
+    if isinstance(window_steps, bool) or not isinstance(window_steps, int):
+        raise CvgraphError(
+            f"graph.window_steps: {window_steps!r} is not auto, null or an integer"
+        )
+    if window_steps < 1:
+        raise CvgraphError(f"graph.window_steps: {window_steps!r} is not ≥ 1")
+    return window_steps, window_steps
 
 
 def _new_isam2() -> gtsam.ISAM2:

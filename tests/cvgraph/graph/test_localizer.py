@@ -234,5 +234,36 @@ def test_an_isam2_window_restarts_from_the_marginal_and_changes_little():
     assert abs(err[1] - err[0]) < 0.05 * err[0]
     assert not np.array_equal(whole, short)
     assert len(loc.track()) == 600
-    with pytest.raises(CvgraphError, match="window_steps"):
-        FactorGraphLocalizer("isam2", window_steps=0)
+    for bad in (0, "sometimes", 2.5, True):
+        with pytest.raises(CvgraphError, match="window_steps"):
+            FactorGraphLocalizer("isam2", window_steps=bad)
+
+
+def test_the_automatic_window_holds_a_paper_drive_whole_then_restarts(monkeypatch):
+    """``window_steps: auto`` (the default): no restart in the first
+    AUTO_HOLD_STEPS steps (5000: a paper drive is 2546), then one every
+    AUTO_WINDOW_STEPS (here made 50 and 20 to keep the test short)."""
+    from cvgraph.graph import localizer as lz
+
+    assert lz.AUTO_HOLD_STEPS > 2546
+    monkeypatch.setattr(lz, "AUTO_HOLD_STEPS", 50)
+    monkeypatch.setattr(lz, "AUTO_WINDOW_STEPS", 20)
+
+    def anchors(window, steps):
+        loc = FactorGraphLocalizer("isam2", window_steps=window)
+        loc.start(pf.Gaussian.isotropic([0.0, 0.0], 1.0))
+        seen = []
+        for _ in range(steps):
+            loc.step(pf.Motion.isotropic([1.0, 0.0], 0.5), None)
+            seen.append(loc._anchored_at)
+        return sorted(set(seen) - {0})
+
+    hold, window = lz.AUTO_HOLD_STEPS, lz.AUTO_WINDOW_STEPS
+    assert FactorGraphLocalizer("isam2").window_steps == "auto"
+    assert anchors("auto", hold - 1) == []
+    assert anchors("auto", hold + 2 * window) == [
+        hold,
+        hold + window,
+        hold + 2 * window,
+    ]
+    assert anchors(None, hold + window) == []
