@@ -64,7 +64,9 @@ def mean_shift(
     active = np.arange(n)
     while active.size:
         m = means[active]
-        d2 = ((m[:, None, :] - x[None, :, :]) ** 2).sum(axis=2)
+        dx = m[:, 0, None] - x[None, :, 0]  # the sums of squares, term by term
+        dy = m[:, 1, None] - x[None, :, 1]
+        d2 = dx * dx + dy * dy
         inside = d2 <= r2
         count = inside.sum(axis=1)
         empty = count == 0
@@ -74,7 +76,8 @@ def mean_shift(
         new = (inside @ x) / count[:, None]
         means[act] = new
         intensity[act] = count
-        done = (np.linalg.norm(new - m, axis=1) <= stop) | (iters[act] == max_iter)
+        sx, sy = (new - m).T  # the step's length as np.linalg.norm sums it
+        done = (np.sqrt(sx * sx + sy * sy) <= stop) | (iters[act] == max_iter)
         iters[act[~done]] += 1
         active = act[~done]
     found: dict[tuple[float, float], int] = {}
@@ -85,15 +88,27 @@ def mean_shift(
         raise CvgraphError("mean_shift: no seed kept a point in its window")
     ranked = sorted(found.items(), key=lambda item: (item[1], item[0]), reverse=True)
     centers = np.array([c for c, _ in ranked])
-    unique = np.ones(len(centers), dtype=bool)
-    for i in range(len(centers)):
+    near = (
+        ((centers[:, None, :] - centers[None, :, :]) ** 2).sum(axis=2) <= r2
+    ).tolist()
+    unique = [True] * len(centers)
+    for i, row in enumerate(near):
         if unique[i]:
-            close = ((centers - centers[i]) ** 2).sum(axis=1) <= r2
-            unique[close] = False
+            unique = [u and not c for u, c in zip(unique, row, strict=True)]
             unique[i] = True
-    centers = centers[unique]
+    centers = centers[np.array(unique, dtype=bool)]
     labels = ((x[:, None, :] - centers[None, :, :]) ** 2).sum(axis=2).argmin(axis=1)
     return centers, labels
+
+
+def _sample_cov(points: np.ndarray) -> np.ndarray:
+    """The sample covariance of ``points (n, 2)``, n > 1: ``np.cov``'s
+    arithmetic step for step (the same bits), without its overhead."""
+    x = np.array(points.T, dtype=np.float64)
+    x -= x.mean(axis=1)[:, None]
+    c = np.dot(x, x.T)
+    c *= np.true_divide(1, x.shape[1] - 1)
+    return c
 
 
 def _sklearn_mean_shift(points: np.ndarray, bandwidth: float):
@@ -132,7 +147,7 @@ def cluster_fixes(
     for label in np.unique(labels):
         rows = np.flatnonzero(labels == label)
         member_xy = pts[rows]
-        cov = np.cov(member_xy.T) if len(rows) > 1 else np.zeros((2, 2))
+        cov = _sample_cov(member_xy) if len(rows) > 1 else np.zeros((2, 2))
         mean = member_xy.mean(axis=0)
         clusters.append((-len(rows), rows[0], mean, cov, rows, centers[label]))
     clusters.sort(key=lambda c: (c[0], c[1]))

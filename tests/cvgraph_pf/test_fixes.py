@@ -77,3 +77,13 @@ def test_fixes_of_a_map_smaller_than_k_use_the_whole_map(small_map):
     whole = ev.fixes(4, 20.0)
     assert ev.fixes(20, 20.0) == whole
     assert sorted(i for f in whole for i in f.members) == [0, 1, 2, 3]
+
+
+def test_the_clusters_covariance_is_numpys_to_the_bit():
+    from cvgraph_pf.fixes import _sample_cov
+
+    rng = np.random.default_rng(9)
+    for n in (4, 5, 7, 20, 41):
+        pts = rng.normal(0, 30, (n, 2)) + rng.uniform(-5e3, 5e3, 2)
+        np.testing.assert_array_equal(_sample_cov(pts), np.cov(pts.T))
+        np.testing.assert_array_equal(_sample_cov(pts[::2]), np.cov(pts[::2].T))
