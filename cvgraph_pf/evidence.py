@@ -92,36 +92,24 @@ class DescriptorEvidence:
         return np.sqrt(np.maximum(sq, 0.0))
 
     def distances(self, indices: np.ndarray) -> np.ndarray:
-        self._require_valid()
         idx = np.asarray(indices, dtype=np.intp)
-        if self._all:
-            return self._dist[idx]
-        rows, inverse = np.unique(idx, return_inverse=True)
-        at = np.searchsorted(self._rows, rows)
-        known = at < len(self._rows)
-        known[known] = self._rows[at[known]] == rows[known]
-        if not known.all():
-            fresh = rows[~known]  # sorted and unique: each row computed once
-            rows_all = np.concatenate([self._rows, fresh])
-            order = np.argsort(rows_all, kind="stable")
-            self._rows = rows_all[order]
-            self._vals = np.concatenate([self._vals, self._compute(fresh)])[order]
-            at = np.searchsorted(self._rows, rows)
-        return self._vals[at][inverse.reshape(idx.shape)]
+        return self.distances_in_turn(idx.reshape(1, -1)).reshape(idx.shape)
 
     def distances_in_turn(self, indices: np.ndarray) -> np.ndarray:
         """``indices (R, M)``: row r of the answer is what ``distances(indices[r])``
         returns when the R rows ask one after another — each asker's new rows
-        computed in the very block its own call would compute (BLAS sums a
-        block its own way), in one pass of bookkeeping for all of them."""
+        (sorted, each computed once) in a block of their own (BLAS sums a
+        block its own way), in one pass of bookkeeping for all of them;
+        ``distances`` is the one-asker case."""
         self._require_valid()
         idx = np.asarray(indices, dtype=np.intp)
         if self._all:
             return self._dist[idx]
         flat = idx.reshape(-1)
-        lo, hi = (int(flat.min()), int(flat.max())) if len(flat) else (0, -1)
-        if not len(self._rows) and hi - lo < DENSE_SPAN * max(1, len(flat)):
-            return self._fresh_in_turn(idx, lo, hi)
+        if not len(self._rows) and len(flat):  # nothing asked yet this step
+            lo, hi = int(flat.min()), int(flat.max())
+            if hi - lo < DENSE_SPAN * len(flat):
+                return self._fresh_in_turn(idx, lo, hi)
         order = np.argsort(flat, kind="stable")  # equal rows stay in asking order
         ranked = flat[order]
         first = np.empty(len(ranked), dtype=bool)

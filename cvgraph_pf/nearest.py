@@ -150,7 +150,7 @@ class LocalWalks:
             key = rest[0]
             block_of[keys == key] = self._block_id(int(key))
             rest = rest[rest != key]
-        else:  # points spread over many blocks
+        if len(rest):  # points spread over many blocks
             uniq, inverse = np.unique(keys, return_inverse=True)
             ids = np.array([self._block_id(k) for k in uniq.tolist()], np.intp)
             block_of = ids[inverse.reshape(-1)]
@@ -192,7 +192,6 @@ class LocalWalks:
         except QhullError:  # all on a line, or too few distinct images
             return NO_BLOCK
         indptr, nbrs = mesh.vertex_neighbor_vertices
-        base = self._vx.n
         # Images the triangulation left out (coincident or all but so) become
         # twins of the vertex Qhull gives them, checked when a walk ends there.
         twin_of = np.full(len(near), -1, dtype=np.intp)
@@ -201,7 +200,7 @@ class LocalWalks:
         order = np.argsort(twin_of, kind="stable")
         order = order[twin_of[order] >= 0]
         counts = np.bincount(twin_of[order], minlength=len(near))
-        self._vx.append(pts[:, 0])
+        base = self._vx.append(pts[:, 0])
         self._vy.append(pts[:, 1])
         self._vg.append(near)
         self._ptr.append(indptr[1:] + self._nbr.n)
