@@ -66,6 +66,13 @@ class BatchedFilters:
         self._particles = np.stack([f._particles for f in self.filters])
         self._log_w = np.stack([f._log_w for f in self.filters])
         self._share_state()
+        # Each particle as x + iy, a view of the same memory: adding a run's
+        # offset to all its particles is then one contiguous pass (the very
+        # additions of x and y, one by one).
+        self._xy = self._particles.view(np.complex128)[..., 0]
+        m = self.filters[0].n_particles
+        # The weights after resampling, as the lone filter's estimate takes them.
+        self._equal_w = np.exp(np.full(self._log_w.shape, -np.log(m)))
         return beliefs
 
     def _share_state(self) -> None:
@@ -90,43 +97,57 @@ class BatchedFilters:
                 noise = np.matmul(z, np.array([motions[r].chol.T for r in moving]))
             delta = np.array([motions[r].delta for r in moving])
             if len(moving) == len(filters):
-                p += delta[:, None, :]
+                self._xy += delta.view(np.complex128)
                 p += noise
             else:
                 p[moving] += delta[:, None, :]
                 p[moving] += noise
         evidence = as_evidence(filters[0].aerial_map, q)
-        log_w, rows, fixes = self._weigh(evidence, self._updates(evidence))
+        log_w, top, rows, fixes = self._weigh(evidence)
         if rows:  # the lone filter's normalisation, every run at once
-            top = log_w.max(axis=1)
             w = np.exp(log_w - top[:, None])
             total = w.sum(axis=1)
             log_w -= (top + np.log(total))[:, None]
-            self._log_w[rows] = log_w
-            for i, e in enumerate(ess_rows(w, total)):
-                filters[rows[i]]._set_info(fixes[i], None, False, e)
+            for r, fix, e in zip(rows, fixes, ess_rows(w, total), strict=True):
+                filters[r]._set_info(fix, None, False, e)
+        if len(rows) < len(filters):  # some runs kept their weights
+            if rows:
+                self._log_w[rows] = log_w
+            log_w = self._log_w
+        weights = np.exp(log_w)
         if self._sus:
-            idx = sus_rows(np.exp(self._log_w), [f.rng for f in filters])
+            idx = sus_rows(weights, [f.rng for f in filters])
             idx += self._row_starts  # ancestors as rows of all runs' particles
             p[:] = p.reshape(-1, 2).take(idx.reshape(-1), axis=0).reshape(p.shape)
         else:
             for r, f in enumerate(filters):
-                idx = f._resample(np.exp(self._log_w[r]), f.rng, validate=False)
+                idx = f._resample(weights[r], f.rng, validate=False)
                 p[r] = p[r][idx]
         self._log_w[:] = -np.log(m)
         return self._estimates()
 
-    def _weigh(self, evidence, updates: list) -> tuple[np.ndarray, list, list]:
+    def _weigh(self, evidence) -> tuple:
         """The unnormalised log-weights ``(len(rows), M)`` of the runs ``rows``
-        whose update can be used, and their fixes; every other run takes its
-        lone filter's fallback (``ParticleFilter._weighed``'s very checks)."""
+        whose update can be used, their maxima and their fixes; every other
+        run takes its lone filter's fallback (``ParticleFilter._weighed``'s
+        very checks)."""
         filters = self.filters
-        if all(u is not None and u.log_w is not None for u in updates):
+        ll, updates = self._updates(evidence)
+        if ll is None and all(u is not None and u.log_w is not None for u in updates):
             ll = np.array([u.log_w for u in updates], dtype=np.float64)
-            if ll.shape == self._log_w.shape and (ll < np.inf).all():
-                log_w = self._log_w + ll
-                if np.isfinite(log_w.max(axis=1)).all():  # the common step
-                    return log_w, list(range(len(filters))), [u.fix for u in updates]
+        if ll is not None and ll.shape == self._log_w.shape:
+            log_w = self._log_w + ll
+            # A NaN or +inf anywhere makes its run's maximum NaN or +inf:
+            # finite maxima are the lone checks all passed.
+            top = log_w.max(axis=1)
+            if np.isfinite(top).all():  # the common step
+                if updates is None:
+                    fixes = [None] * len(filters)
+                else:
+                    fixes = [u.fix for u in updates]
+                return log_w, top, list(range(len(filters))), fixes
+        if updates is None:
+            updates = [Update(row) for row in ll]
         weighed, rows, fixes = [], [], []
         for r, upd in enumerate(updates):  # in run order
             f = filters[r]
@@ -138,30 +159,37 @@ class BatchedFilters:
                 weighed.append(log_w)
                 rows.append(r)
                 fixes.append(upd.fix)
-        return (np.stack(weighed) if weighed else None), rows, fixes
+        if not weighed:
+            return None, None, rows, fixes
+        log_w = np.stack(weighed)
+        return log_w, log_w.max(axis=1), rows, fixes
 
-    def _updates(self, evidence) -> list:
-        """Each run's likelihood update (None: no usable evidence this step):
-        one call for all runs where the model allows it, else one per run."""
+    def _updates(self, evidence) -> tuple[np.ndarray | None, list | None]:
+        """Every run's log-likelihoods as one array ``(R, M)`` where the model
+        gives them in one call (then no updates), else each run's update
+        (None: no usable evidence this step)."""
         if evidence is None or not evidence.valid:
-            return [None] * len(self.filters)
+            return None, [None] * len(self.filters)
         f, p = self.filters[0], self._particles
         model, amap = f.likelihood, f.aerial_map
         if callable(getattr(model, "log_likelihoods", None)):
-            return model.log_likelihoods(p, evidence, amap)
-        if getattr(model, "per_particle", False):
+            ll = model.log_likelihoods(p, evidence, amap)
+            if ll is not None:
+                return ll, None
+        elif getattr(model, "per_particle", False):
             r, m = p.shape[:2]
             upd = model.log_likelihood(p.reshape(r * m, 2), evidence, amap)
             if upd.log_w is None:
-                return [upd] * r
+                return None, [upd] * r
             ll = np.asarray(upd.log_w, dtype=np.float64).reshape(r, m)
-            return [Update(ll[i], upd.fix, upd.reason) for i in range(r)]
-        return [model.log_likelihood(x, evidence, amap) for x in p]
+            return None, [Update(ll[i], upd.fix, upd.reason) for i in range(r)]
+        return None, [model.log_likelihood(x, evidence, amap) for x in p]
 
     def _estimates(self) -> list[Belief]:
-        w = np.exp(self._log_w)
-        mean = np.matmul(w[:, None, :], self._particles)[:, 0]
-        d = self._particles - mean[:, None, :]
+        """Every run's belief from its resampled particles (equal weights)."""
+        w, p = self._equal_w, self._particles
+        mean = np.matmul(w[:, None, :], p)[:, 0]
+        d = (self._xy - mean.view(np.complex128)).view(np.float64).reshape(p.shape)
         cov = np.matmul((d * w[:, :, None]).transpose(0, 2, 1), d)
         return [
             Belief.of_arrays(mean[r], cov[r], f._fix, f._degenerate, f._reason, f._ess)

@@ -210,12 +210,14 @@ class CAPF:
 
     def log_likelihoods(
         self, runs: np.ndarray, evidence: Evidence, aerial_map: AerialMap
-    ) -> list[Update]:
-        """``log_likelihood`` of each run's particles ``runs (R, M, 2)``: one
-        nearest-tile lookup for all of them, then each run's distances asked
-        in run order, so every run gets what it would get alone."""
+    ) -> np.ndarray | None:
+        """The log-weights ``(R, M)`` that ``log_likelihood`` gives each run's
+        particles ``runs (R, M, 2)``: one nearest-tile lookup for all of them,
+        then each run's distances asked in run order, so every run gets what
+        it would get alone. None where the runs must be asked one by one
+        (a reach limit, whose answer may have no weights)."""
         if self.max_reach is not None:
-            return [self.log_likelihood(p, evidence, aerial_map) for p in runs]
+            return None
         r, m = runs.shape[:2]
         idx = aerial_map.nearest_index(runs.reshape(r * m, 2))
         idx = idx.reshape(r, m)
@@ -224,8 +226,7 @@ class CAPF:
             dist = in_turn(idx)
         else:
             dist = np.stack([evidence.distances(i) for i in idx])
-        log_w = -np.log(np.maximum(dist, self.eps))
-        return [Update(row) for row in log_w]
+        return -np.log(np.maximum(dist, self.eps))
 
     def priors(
         self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian

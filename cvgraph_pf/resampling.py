@@ -14,9 +14,11 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ._compiled import compiled
 from .errors import CvgraphError
 
 _BELOW_ONE = np.nextafter(1.0, 0.0)
+_ONES = np.ones(1)
 
 Resampler = Callable[..., np.ndarray]
 
@@ -77,7 +79,13 @@ def sus(w: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
 
     Particle i gets ⌊n·wᵢ⌋ or ⌈n·wᵢ⌉ copies, never anything else.
     """
-    positions = (rng.random() + np.arange(n)) / n
+    offset = np.array([rng.random()])
+    kernel = compiled(_sus_kernel)
+    if kernel is not None:
+        out = np.empty((1, n), dtype=np.intp)
+        kernel(w[None], _ONES, offset, out)
+        return out[0]
+    positions = (offset[0] + np.arange(n)) / n
     return _pick(_cumulative(w), positions)
 
 
@@ -95,14 +103,43 @@ def sus_rows(weights: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray
     if not np.isfinite(total).all():  # the lone path rescales such rows
         pairs = zip(w, rngs, strict=True)
         return np.stack([sus(row, g, validate=False) for row, g in pairs])
-    cs = _cumulative(w / total[:, None])
     offsets = np.array([g.random() for g in rngs])
+    out = np.empty((r, n), dtype=np.intp)
+    kernel = compiled(_sus_kernel)
+    if kernel is not None:
+        kernel(w, total, offsets, out)
+        return out
+    cs = _cumulative(w / total[:, None])
     positions = (offsets[:, None] + np.arange(n)) / n
     np.minimum(positions, _BELOW_ONE, out=positions)  # what _pick does
-    out = np.empty((r, n), dtype=np.intp)
     for i in range(r):
         out[i] = cs[i].searchsorted(positions[i], side="right")
     return out
+
+
+def _sus_kernel(w, total, offsets, out):
+    """SUS of each row of ``w`` scaled by ``1 / total``, offsets given, ``n =
+    out.shape[1]`` picks a row: the very operations of ``_cumulative`` and
+    ``_pick`` (a running sum, one division by its end, positions clipped below
+    1), the sorted positions merged into the sums rather than searched."""
+    m = w.shape[1]
+    n = out.shape[1]
+    cs = np.empty(m)
+    for r in range(w.shape[0]):
+        acc = 0.0
+        for i in range(m):
+            acc += w[r, i] / total[r]
+            cs[i] = acc
+        end = cs[m - 1]
+        for i in range(m):
+            cs[i] /= end
+        cs[m - 1] = 1.0
+        j = 0
+        for i in range(n):
+            pos = min((offsets[r] + i) / n, _BELOW_ONE)
+            while j < m and cs[j] <= pos:  # searchsorted's side="right"
+                j += 1
+            out[r, i] = j
 
 
 # Systematic resampling (Kitagawa 1996) is the same scheme as SUS under another

@@ -155,12 +155,10 @@ class Belief:
         """A belief from float64 arrays of shapes (2,) and (2, 2), as an
         estimator's own arithmetic makes them: no checks, no copies."""
         out = object.__new__(cls)
-        for name, value in zip(
-            ("mean", "cov", "fix", "degenerate", "reason", "ess"),
-            (mean, cov, fix, degenerate, reason, ess),
-            strict=True,
-        ):
-            object.__setattr__(out, name, value)
+        # Frozen: assignment is refused, so the fields go in all at once.
+        out.__dict__.update(
+            mean=mean, cov=cov, fix=fix, degenerate=degenerate, reason=reason, ess=ess
+        )
         return out
 
     @property

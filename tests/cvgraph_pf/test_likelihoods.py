@@ -190,7 +190,7 @@ def test_nearest_by_walks_is_the_kd_trees_answer():
             want = amap.nearest(pts)[0]
             np.testing.assert_array_equal(amap.nearest_index(pts), want)
     walks = amap._walks
-    assert len(walks._blocks) > 4  # several blocks were triangulated
+    assert len(walks._keys) > 4  # several blocks were triangulated
     few = xy[:10] + 0.7  # a small query goes to the KD-tree itself
     np.testing.assert_array_equal(amap.nearest_index(few), amap.nearest(few)[0])
 

@@ -138,3 +138,27 @@ def test_sus_rows_gives_each_row_what_sus_gives_it():
     huge = np.array([[1e308, 1e308, 5e307], [1.0, 1.0, 0.5]])  # row 0 overflows
     got = sus_rows(huge, [np.random.default_rng(1), np.random.default_rng(1)])
     assert got.tolist() == [[0, 1, 2], [0, 1, 2]]
+
+
+def test_compiled_sus_is_numpys_sus(monkeypatch):
+    """The compiled SUS (a merge into the running sums) picks what numpy's
+    cumsum and searchsorted pick, index for index, lone and by rows, on weights
+    with dead particles, ties at the strides and sums far from 1."""
+    from cvgraph_pf import resampling
+    from cvgraph_pf.resampling import sus_rows
+
+    if resampling.compiled(resampling._sus_kernel) is None:
+        pytest.skip("numba is not installed: numpy's path is the only one")
+    rng = np.random.default_rng(8)
+    cases = list(_weight_cases(rng, 400))
+    cases += [np.full(8, 0.125), np.r_[np.zeros(5), 1.0, np.zeros(4)]]
+    rows = np.exp(rng.normal(0, 30, (5, 200)) - 30)
+    got = [sus(w, np.random.default_rng(s)) for s, w in enumerate(cases)]
+    got_n = [sus(w, np.random.default_rng(s), 13) for s, w in enumerate(cases)]
+    got_rows = sus_rows(rows, [np.random.default_rng(s) for s in range(5)])
+    monkeypatch.setattr(resampling, "compiled", lambda kernel: None)
+    for s, w in enumerate(cases):
+        np.testing.assert_array_equal(got[s], sus(w, np.random.default_rng(s)))
+        np.testing.assert_array_equal(got_n[s], sus(w, np.random.default_rng(s), 13))
+    want = sus_rows(rows, [np.random.default_rng(s) for s in range(5)])
+    np.testing.assert_array_equal(got_rows, want)
