@@ -14,6 +14,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ._compiled import compiled
 from .aerial_map import AerialMap
 from .errors import CvgraphError
 from .fixes import Fix, cluster_fixes
@@ -107,9 +108,15 @@ class DescriptorEvidence:
             return self._dist[idx]
         flat = idx.reshape(-1)
         if not len(self._rows) and len(flat):  # nothing asked yet this step
-            lo, hi = int(flat.min()), int(flat.max())
-            if hi - lo < DENSE_SPAN * len(flat):
-                return self._fresh_in_turn(idx, lo, hi)
+            kernel = compiled(_fresh_rows)
+            if kernel is not None:
+                lo, rows, cuts, ranked = kernel(idx.reshape(len(idx), -1), DENSE_SPAN)
+                if lo >= 0:
+                    return self._fresh_table(idx, lo, rows, cuts, ranked)
+            else:
+                lo, hi = int(flat.min()), int(flat.max())
+                if hi - lo < DENSE_SPAN * len(flat):
+                    return self._fresh_in_turn(idx, lo, hi)
         order = np.argsort(flat, kind="stable")  # equal rows stay in asking order
         ranked = flat[order]
         first = np.empty(len(ranked), dtype=bool)
@@ -144,6 +151,13 @@ class DescriptorEvidence:
         table = np.empty(len(asker))
         table[at[order]] = self._compute(at[order] + lo, cuts)
         self._rows, self._vals = at + lo, table[at]
+        return table[idx - lo]
+
+    def _fresh_table(self, idx, lo, rows, cuts, ranked) -> np.ndarray:
+        """``distances_in_turn`` on a fresh step from ``_fresh_rows``' answer."""
+        table = np.empty(int(ranked[-1]) - lo + 1)
+        table[rows - lo] = self._compute(rows, cuts)
+        self._rows, self._vals = ranked, table[ranked - lo]
         return table[idx - lo]
 
     def all_distances(self) -> np.ndarray:
@@ -181,6 +195,52 @@ class DescriptorEvidence:
                 self.aerial_map.xy[idx], bandwidth, indices=idx, backend=backend
             )
         return self._fixes[key]
+
+
+def _fresh_rows(idx, dense_span):
+    """The rows ``idx (R, M)`` asks, when they span fewer than ``dense_span``
+    times as many: ``(lo, rows, cuts, ranked)`` with ``rows`` each row once,
+    grouped by the first asker and ascending within, ``cuts`` where a new
+    asker's rows begin, ``ranked`` the same rows ascending, ``lo`` the least
+    (``lo = -1`` and nothing else when the rows spread wider)."""
+    r_all, m = idx.shape
+    lo = idx[0, 0]
+    hi = lo
+    for r in range(r_all):
+        for i in range(m):
+            lo = min(lo, idx[r, i])
+            hi = max(hi, idx[r, i])
+    none = np.zeros(0, dtype=np.intp)
+    if hi - lo >= dense_span * r_all * m:
+        return -1, none, none, none
+    asker = np.full(hi - lo + 1, r_all, dtype=np.intp)
+    for r in range(r_all - 1, -1, -1):  # the first asker writes last
+        for i in range(m):
+            asker[idx[r, i] - lo] = r
+    count = np.zeros(r_all + 1, dtype=np.intp)
+    for a in asker:
+        count[a] += 1
+    place = np.empty(r_all, dtype=np.intp)
+    cuts = np.empty(r_all, dtype=np.intp)
+    n = 0
+    n_cuts = 0
+    for r in range(r_all):
+        place[r] = n
+        if n > 0 and count[r] > 0:
+            cuts[n_cuts] = n
+            n_cuts += 1
+        n += count[r]
+    rows = np.empty(n, dtype=np.intp)
+    ranked = np.empty(n, dtype=np.intp)
+    k = 0
+    for j in range(hi - lo + 1):
+        a = asker[j]
+        if a < r_all:
+            rows[place[a]] = j + lo
+            place[a] += 1
+            ranked[k] = j + lo
+            k += 1
+    return lo, rows, cuts[:n_cuts], ranked
 
 
 def as_evidence(aerial_map: AerialMap, q: object) -> Evidence | None:

@@ -94,6 +94,7 @@ def test_runs_must_share_map_model_and_resampling():
         )
 
 
+@pytest.mark.parametrize("compiled", [True, False])
 @pytest.mark.parametrize(
     ("n_images", "n_asked", "known_before"),
     [
@@ -103,8 +104,12 @@ def test_runs_must_share_map_model_and_resampling():
     ],
 )
 def test_distances_in_turn_are_the_distances_each_asker_would_get(
-    n_images, n_asked, known_before
+    n_images, n_asked, known_before, compiled, monkeypatch
 ):
+    """Row by row what each asker gets alone; the fresh step's table by the
+    compiled bookkeeping and by numpy's alike."""
+    from cvgraph_pf import evidence
+
     rng = np.random.default_rng(4)
     amap = pf.AerialMap(
         rng.uniform(0, 1000, (n_images, 2)),
@@ -119,6 +124,8 @@ def test_distances_in_turn_are_the_distances_each_asker_would_get(
         for ev in (one, many):
             ev.distances(asks[0, :40])
     want = np.stack([one.distances(a) for a in asks])
+    if not compiled:
+        monkeypatch.setattr(evidence, "compiled", lambda kernel: None)
     got = many.distances_in_turn(asks)
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(many._rows, one._rows)
