@@ -9,7 +9,8 @@ do. Queries are the descriptor at the vehicle's true place
 plus noise. Descriptors are stored as a float16 ``.npy`` and opened as a
 read-only memory map; PPF's top-k comes from an ``ivf-sq8`` FAISS index
 (8-bit codes in an HNSW graph; ``--index ivf-sq8`` for inverted lists) and
-is checked against exact search.
+is checked against exact search. The filters' step times are the least
+median of ``--rounds`` timed drives a size, the sizes taking turns.
 
     PYTHONPATH=. python benchmarks/bench_scale.py [--sizes 1e4,1e6] [--plot P]
 """
@@ -143,88 +144,102 @@ def step_times(filt, truth, q, evidence, rng) -> float:
     return float(np.median(times))
 
 
-def one_size(n: int, folder: Path, seed: int) -> dict:
-    rng = np.random.default_rng(seed)
-    field = Field(np.random.default_rng(seed + 100))
-    xy, path = write_map(folder, n, field, rng)
-    proc = psutil.Process()
-    rss0 = proc.memory_info().rss
-    t0 = time.perf_counter()
-    desc = np.load(path, mmap_mode="r")
-    amap = pf.AerialMap(xy, desc)
-    t_map = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    index = AerialIndex(desc, KIND, threads=2)
-    t_index = time.perf_counter() - t0
-    rss = proc.memory_info().rss - rss0
-    truth = drive(xy.max(), max(STEPS, DRIVE_QUERIES), rng)
-    q_all = queries(field, truth, rng)
-    truth_s, q_s = truth[:STEPS], q_all[:STEPS]
-    # The warm-up drives another stretch of streets, so that the timed steps
-    # pay for whatever the lookup builds the first time it sees a place.
-    truth_w, q_w = truth[STEPS : 2 * STEPS], q_all[STEPS : 2 * STEPS]
+class Size:
+    """One map size, built: the map, its index, the drives, both filters and
+    the least median step time of each filter so far."""
 
-    capf = pf.ParticleFilter(amap, pf.CAPF(), n_particles=M, rng=seed)
-    step_times(capf, truth_w, q_w, lambda t: q_w[t], rng)  # warm-up, not counted
-    capf_s = step_times(capf, truth_s, q_s, lambda t: q_s[t], rng)
-
-    def ppf_evidence(t):
-        idx, dist = index.search(q_s[t : t + 1], K)
-        return StepEvidence(amap, q_s[t], idx[0], dist[0])
-
-    ppf = pf.ParticleFilter(amap, pf.PPF(), n_particles=M, rng=seed)
-    step_times(ppf, truth_s, q_s, ppf_evidence, rng)
-    ppf_s = step_times(ppf, truth_s, q_s, ppf_evidence, rng)
-    search = []
-    for t in range(min(200, STEPS)):
+    def __init__(self, n: int, folder: Path, seed: int) -> None:
+        self.seed = seed
+        self.rng = rng = np.random.default_rng(seed)
+        field = Field(np.random.default_rng(seed + 100))
+        self.xy, self.path = write_map(folder, n, field, rng)
+        self.proc = proc = psutil.Process()
+        rss0 = proc.memory_info().rss
         t0 = time.perf_counter()
-        index.search(q_s[t : t + 1], K)
-        search.append(time.perf_counter() - t0)
-
-    rq = q_all[:RECALL_QUERIES]
-    exact = exact_top_k(desc, rq, K)
-    by_breadth = {}
-    knob = "nprobe" if KIND.startswith("ivf") else "ef_search"
-    for breadth in (16, 32, 64, 128) if knob == "nprobe" else (32, 64, 128, 256):
-        _set_breadth(index, breadth)
+        self.desc = np.load(self.path, mmap_mode="r")
+        self.amap = pf.AerialMap(self.xy, self.desc)
+        self.t_map = time.perf_counter() - t0
         t0 = time.perf_counter()
-        for i in range(100):
-            index.search(rq[i : i + 1], K)
-        one = (time.perf_counter() - t0) / 100
-        approx, _ = index.search(rq, K)
-        hits = [len(set(a) & set(b)) / K for a, b in zip(exact, approx, strict=True)]
-        by_breadth[breadth] = {
-            "recall_at_20": float(np.mean(hits)),
-            "search_ms": one * 1e3,
+        self.index = AerialIndex(self.desc, KIND, threads=2)
+        self.t_index = time.perf_counter() - t0
+        self.rss = proc.memory_info().rss - rss0
+        truth = drive(self.xy.max(), max(STEPS, DRIVE_QUERIES), rng)
+        self.q_all = queries(field, truth, rng)
+        self.truth_s, self.q_s = truth[:STEPS], self.q_all[:STEPS]
+        # The warm-up drives another stretch of streets, so that the timed
+        # steps pay for whatever the lookup builds the first time it sees a place.
+        truth_w, q_w = truth[STEPS : 2 * STEPS], self.q_all[STEPS : 2 * STEPS]
+        self.capf = pf.ParticleFilter(self.amap, pf.CAPF(), n_particles=M, rng=seed)
+        step_times(self.capf, truth_w, q_w, lambda t: q_w[t], rng)  # not counted
+        self.ppf = pf.ParticleFilter(self.amap, pf.PPF(), n_particles=M, rng=seed)
+        step_times(self.ppf, self.truth_s, self.q_s, self.ppf_evidence, rng)
+        self.capf_s = self.ppf_s = np.inf
+
+    def ppf_evidence(self, t):
+        idx, dist = self.index.search(self.q_s[t : t + 1], K)
+        return StepEvidence(self.amap, self.q_s[t], idx[0], dist[0])
+
+    def time_steps(self) -> None:
+        """One timed drive of each filter; the least median is kept."""
+        q_s = self.q_s
+        capf = step_times(self.capf, self.truth_s, q_s, lambda t: q_s[t], self.rng)
+        ppf = step_times(self.ppf, self.truth_s, q_s, self.ppf_evidence, self.rng)
+        self.capf_s, self.ppf_s = min(self.capf_s, capf), min(self.ppf_s, ppf)
+
+    def row(self) -> dict:
+        """The size's figures (the step times as timed so far); the map's
+        file is removed afterwards."""
+        index, q_s, q_all = self.index, self.q_s, self.q_all
+        search = []
+        for t in range(min(200, STEPS)):
+            t0 = time.perf_counter()
+            index.search(q_s[t : t + 1], K)
+            search.append(time.perf_counter() - t0)
+        rq = q_all[:RECALL_QUERIES]
+        exact = exact_top_k(self.desc, rq, K)
+        by_breadth = {}
+        knob = "nprobe" if KIND.startswith("ivf") else "ef_search"
+        for breadth in (16, 32, 64, 128) if knob == "nprobe" else (32, 64, 128, 256):
+            _set_breadth(index, breadth)
+            t0 = time.perf_counter()
+            for i in range(100):
+                index.search(rq[i : i + 1], K)
+            one = (time.perf_counter() - t0) / 100
+            approx, _ = index.search(rq, K)
+            pairs = zip(exact, approx, strict=True)
+            hits = [len(set(a) & set(b)) / K for a, b in pairs]
+            by_breadth[breadth] = {
+                "recall_at_20": float(np.mean(hits)),
+                "search_ms": one * 1e3,
+            }
+        _set_breadth(index, BREADTH[knob])
+        recall = by_breadth[BREADTH[knob]]["recall_at_20"]
+
+        t0 = time.perf_counter()
+        DriveEvidence(self.amap, q_all[:DRIVE_QUERIES], k_max=50, index=KIND)
+        t_drive = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        index.search(q_all[:DRIVE_QUERIES], 50)
+        t_search = time.perf_counter() - t0
+        row = {
+            "n": len(self.xy),
+            "seed": self.seed,
+            "capf_step_ms": self.capf_s * 1e3,
+            "ppf_step_ms": self.ppf_s * 1e3,
+            "search_ms": float(np.median(search)) * 1e3,
+            "recall_at_20": recall,
+            "index": KIND,
+            knob: by_breadth,
+            "map_rss_mb": self.rss / 2**20,
+            "map_open_s": self.t_map,
+            "index_build_s": self.t_index,
+            "drive_evidence_s": t_drive,
+            "drive_search_s": t_search,
+            "peak_rss_mb": self.proc.memory_info().rss / 2**20,
         }
-    _set_breadth(index, BREADTH[knob])
-    recall = by_breadth[BREADTH[knob]]["recall_at_20"]
-
-    t0 = time.perf_counter()
-    DriveEvidence(amap, q_all[:DRIVE_QUERIES], k_max=50, index=KIND)
-    t_drive = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    index.search(q_all[:DRIVE_QUERIES], 50)
-    t_search = time.perf_counter() - t0
-    row = {
-        "n": len(xy),
-        "seed": seed,
-        "capf_step_ms": capf_s * 1e3,
-        "ppf_step_ms": ppf_s * 1e3,
-        "search_ms": float(np.median(search)) * 1e3,
-        "recall_at_20": recall,
-        "index": KIND,
-        knob: by_breadth,
-        "map_rss_mb": rss / 2**20,
-        "map_open_s": t_map,
-        "index_build_s": t_index,
-        "drive_evidence_s": t_drive,
-        "drive_search_s": t_search,
-        "peak_rss_mb": proc.memory_info().rss / 2**20,
-    }
-    print(json.dumps(row), flush=True)
-    path.unlink()
-    return row
+        print(json.dumps(row), flush=True)
+        self.path.unlink()
+        return row
 
 
 BREADTH = {"nprobe": 16, "ef_search": 128}  # AerialIndex's defaults
@@ -276,6 +291,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="1e4,1e5,1e6")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--rounds", type=int, default=3, help="timed drives a size")
     ap.add_argument("--index", default="hnsw-sq8", help="ivf-sq8 or hnsw-sq8")
     ap.add_argument("--json")
     ap.add_argument("--plot")
@@ -283,7 +299,13 @@ def main() -> None:
     global KIND
     KIND = args.index
     folder = Path(tempfile.mkdtemp(prefix="cvgraph-scale-"))
-    rows = [one_size(int(float(s)), folder, args.seed) for s in args.sizes.split(",")]
+    sizes = [Size(int(float(s)), folder, args.seed) for s in args.sizes.split(",")]
+    # The sizes' step times in alternation, the least of each kept, so that
+    # the machine's slower and faster minutes fall on every size alike.
+    for _ in range(args.rounds):
+        for size in sizes:
+            size.time_steps()
+    rows = [size.row() for size in sizes]
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
     if args.plot:
