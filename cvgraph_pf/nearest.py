@@ -11,9 +11,13 @@ images. It is the nearest of the whole map when its distance is at most
 ``R − |q − c|`` (every image outside the disc is farther than that from the
 point ``q``); otherwise — a point far from every image — and for a block that
 cannot be triangulated (fewer than three images, or all on a line), the
-KD-tree answers. Each walk starts where the previous point's ended, so a
-cloud costs a few steps a point. Exact ties go to the lowest index, as do
-coincident images (which the triangulation keeps as one).
+KD-tree answers. A cloud is walked cell by cell (cells of one image
+spacing) and each walk starts where the previous point's ended, so it costs
+a step or two a point; a walk ends at once inside its image's own disc (half
+the distance to the image's nearest neighbour), and a point inside its block
+needs no square root for the certificate (its margin is at least ``L/2``).
+Exact ties go to the lowest index, as do coincident images (which the
+triangulation keeps as one).
 
 The walk is compiled by numba where numba is installed; without it
 ``AerialMap.nearest_index`` is the KD-tree's (the same answers).
