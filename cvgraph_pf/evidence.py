@@ -108,15 +108,13 @@ class DescriptorEvidence:
             return self._dist[idx]
         flat = idx.reshape(-1)
         if not len(self._rows) and len(flat):  # nothing asked yet this step
-            kernel = compiled(_fresh_rows)
-            if kernel is not None:
-                lo, rows, cuts, ranked = kernel(idx.reshape(len(idx), -1), DENSE_SPAN)
-                if lo >= 0:
-                    return self._fresh_table(idx, lo, rows, cuts, ranked)
-            else:
-                lo, hi = int(flat.min()), int(flat.max())
-                if hi - lo < DENSE_SPAN * len(flat):
-                    return self._fresh_in_turn(idx, lo, hi)
+            rows_of = compiled(_fresh_rows) or _fresh_rows_numpy
+            lo, rows, cuts, ranked = rows_of(idx.reshape(len(idx), -1), DENSE_SPAN)
+            if lo >= 0:  # a table over the rows' span instead of a sort
+                table = np.empty(int(ranked[-1]) - lo + 1)
+                table[rows - lo] = self._compute(rows, cuts)
+                self._rows, self._vals = ranked, table[ranked - lo]
+                return table[idx - lo]
         order = np.argsort(flat, kind="stable")  # equal rows stay in asking order
         ranked = flat[order]
         first = np.empty(len(ranked), dtype=bool)
@@ -136,29 +134,6 @@ class DescriptorEvidence:
             order = np.argsort(rows_all, kind="stable")
             self._rows, self._vals = rows_all[order], vals_all[order]
         return self._vals[np.searchsorted(self._rows, flat)].reshape(idx.shape)
-
-    def _fresh_in_turn(self, idx: np.ndarray, lo: int, hi: int) -> np.ndarray:
-        """``distances_in_turn`` on a step nothing has asked yet, its rows
-        spanning ``lo..hi``: a table over that span instead of a sort."""
-        asker = np.full(hi - lo + 1, len(idx), dtype=np.intp)
-        for r in range(len(idx) - 1, -1, -1):  # the first asker writes last
-            asker[idx[r] - lo] = r
-        at = np.flatnonzero(asker < len(idx))
-        by = asker[at]
-        order = np.argsort(by, kind="stable")  # by asker, rows ascending
-        by = by[order]
-        cuts = np.flatnonzero(by[1:] != by[:-1]) + 1  # one block per asker
-        table = np.empty(len(asker))
-        table[at[order]] = self._compute(at[order] + lo, cuts)
-        self._rows, self._vals = at + lo, table[at]
-        return table[idx - lo]
-
-    def _fresh_table(self, idx, lo, rows, cuts, ranked) -> np.ndarray:
-        """``distances_in_turn`` on a fresh step from ``_fresh_rows``' answer."""
-        table = np.empty(int(ranked[-1]) - lo + 1)
-        table[rows - lo] = self._compute(rows, cuts)
-        self._rows, self._vals = ranked, table[ranked - lo]
-        return table[idx - lo]
 
     def all_distances(self) -> np.ndarray:
         """Distances to every aerial image (computed once)."""
@@ -241,6 +216,22 @@ def _fresh_rows(idx, dense_span):
             ranked[k] = j + lo
             k += 1
     return lo, rows, cuts[:n_cuts], ranked
+
+
+def _fresh_rows_numpy(idx, dense_span):
+    """``_fresh_rows`` by numpy's whole-array steps (cvgraph_pf without numba)."""
+    lo, hi = int(idx.min()), int(idx.max())
+    none = np.zeros(0, dtype=np.intp)
+    if hi - lo >= dense_span * idx.size:
+        return -1, none, none, none
+    asker = np.full(hi - lo + 1, len(idx), dtype=np.intp)
+    for r in range(len(idx) - 1, -1, -1):  # the first asker writes last
+        asker[idx[r] - lo] = r
+    at = np.flatnonzero(asker < len(idx))
+    order = np.argsort(asker[at], kind="stable")  # by asker, rows ascending
+    by = asker[at][order]
+    cuts = np.flatnonzero(by[1:] != by[:-1]) + 1  # one block per asker
+    return lo, at[order] + lo, cuts, at + lo
 
 
 def as_evidence(aerial_map: AerialMap, q: object) -> Evidence | None:

@@ -139,16 +139,15 @@ def _cloud_order(pts, cell, order):
             x1 = max(x1, x)
             y0 = min(y0, y)
             y1 = max(y1, y)
-    if not x0 <= x1:  # no finite point
+    if not (x0 <= x1 and x1 - x0 < np.inf and y1 - y0 < np.inf):  # no finite box
         for i in range(n):
             order[i] = i
         return
+    # At most a few cells a point, counted in floating point (no overflow).
+    while ((x1 - x0) / cell + 1.0) * ((y1 - y0) / cell + 1.0) > 4 * n + 16:
+        cell *= 2.0
     nx = int((x1 - x0) / cell) + 1
     ny = int((y1 - y0) / cell) + 1
-    while nx * ny > 4 * n + 16:  # at most a few cells a point
-        cell *= 2.0
-        nx = int((x1 - x0) / cell) + 1
-        ny = int((y1 - y0) / cell) + 1
     of = np.empty(n, dtype=np.intp)
     count = np.zeros(nx * ny + 1, dtype=np.intp)
     for i in range(n):

@@ -79,14 +79,7 @@ def sus(w: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
 
     Particle i gets ⌊n·wᵢ⌋ or ⌈n·wᵢ⌉ copies, never anything else.
     """
-    offset = np.array([rng.random()])
-    kernel = compiled(_sus_kernel)
-    if kernel is not None:
-        out = np.empty((1, n), dtype=np.intp)
-        kernel(w[None], _ONES, offset, out)
-        return out[0]
-    positions = (offset[0] + np.arange(n)) / n
-    return _pick(_cumulative(w), positions)
+    return _sus_picks(w[None], _ONES, np.array([rng.random()]), n)[0]
 
 
 def sus_rows(weights: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:
@@ -94,7 +87,7 @@ def sus_rows(weights: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray
     drawing from ``rngs[r]``: the indices R calls of ``sus`` would give (the
     same sums, row by row), with one pass of arithmetic for all rows."""
     w = np.asarray(weights, dtype=np.float64)
-    r, n = w.shape
+    n = w.shape[1]
     if w.max(initial=0.0) < np.finfo(np.float64).max / n:  # no sum can overflow
         total = w.sum(axis=1)
     else:
@@ -103,17 +96,22 @@ def sus_rows(weights: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray
     if not np.isfinite(total).all():  # the lone path rescales such rows
         pairs = zip(w, rngs, strict=True)
         return np.stack([sus(row, g, validate=False) for row, g in pairs])
-    offsets = np.array([g.random() for g in rngs])
-    out = np.empty((r, n), dtype=np.intp)
+    return _sus_picks(w, total, np.array([g.random() for g in rngs]), n)
+
+
+def _sus_picks(w, total, offsets, n: int) -> np.ndarray:
+    """``n`` SUS picks from each row of ``w / total``, row r from offset
+    ``offsets[r]``: compiled where numba is installed, else numpy's
+    ``_cumulative`` and ``_pick`` row by row (the same indices)."""
+    out = np.empty((len(w), n), dtype=np.intp)
     kernel = compiled(_sus_kernel)
     if kernel is not None:
         kernel(w, total, offsets, out)
         return out
     cs = _cumulative(w / total[:, None])
     positions = (offsets[:, None] + np.arange(n)) / n
-    np.minimum(positions, _BELOW_ONE, out=positions)  # what _pick does
-    for i in range(r):
-        out[i] = cs[i].searchsorted(positions[i], side="right")
+    for i in range(len(w)):
+        out[i] = _pick(cs[i], positions[i])
     return out
 
 
