@@ -128,6 +128,21 @@ def _moments(points: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return mean, (d * w[:, None]).T @ d
 
 
+def prediction_grid(
+    predicted: Gaussian, n: int = 15, span: float = 3.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """An ``n × n`` grid over ±``span`` σ of ``predicted`` along its axes: the
+    points ``(n², 2)`` and the prediction's log density there (up to a
+    constant)."""
+    mu, cov = np.asarray(predicted.mean), np.asarray(predicted.cov)
+    w_eig, v = np.linalg.eigh(cov)
+    if w_eig[0] <= 0:
+        raise CvgraphError("site_from_likelihood: the prediction is degenerate")
+    u = _grid(n, span)
+    points = mu + u @ (v * np.sqrt(w_eig)).T
+    return points, -0.5 * (u * u).sum(axis=1)
+
+
 def site_from_likelihood(
     log_likelihood: Callable[[np.ndarray], np.ndarray | None],
     predicted: Gaussian,
@@ -145,13 +160,7 @@ def site_from_likelihood(
     that floor of information and no pull. None when the likelihood says
     nothing (None, or flat within the grid).
     """
-    mu, cov = np.asarray(predicted.mean), np.asarray(predicted.cov)
-    w_eig, v = np.linalg.eigh(cov)
-    if w_eig[0] <= 0:
-        raise CvgraphError("site_from_likelihood: the prediction is degenerate")
-    u = _grid(n, span)
-    points = mu + u @ (v * np.sqrt(w_eig)).T
-    log_prior = -0.5 * (u * u).sum(axis=1)
+    points, log_prior = prediction_grid(predicted, n, span)
     ll = log_likelihood(points)
     if ll is None:
         return None
@@ -161,6 +170,20 @@ def site_from_likelihood(
     mu0, cov0 = _moments(points, np.exp(log_prior - log_prior.max()))
     log_post = log_prior + ll
     mu1, cov1 = _moments(points, np.exp(log_post - log_post.max()))
+    return divide_gaussians(mu1, cov1, mu0, cov0, min_gain)
+
+
+def divide_gaussians(
+    mu1: np.ndarray,
+    cov1: np.ndarray,
+    mu0: np.ndarray,
+    cov0: np.ndarray,
+    min_gain: float = 1e-3,
+) -> PositionPrior | None:
+    """The Gaussian site ``N(mu1, cov1) / N(mu0, cov0)``: what a measurement
+    must have been to turn the prediction ``(mu0, cov0)`` into ``(mu1, cov1)``.
+    A direction that gains less than ``min_gain`` of the prediction's largest
+    information gets that floor and no pull; None when none gains."""
     info0, info1 = np.linalg.inv(cov0), np.linalg.inv(cov1)
     lam, vec = np.linalg.eigh(info1 - info0)
     floor = min_gain * np.linalg.eigvalsh(info0)[-1]

@@ -19,6 +19,7 @@ from cvgraph_pf import (
     robust_loss,
     site_from_likelihood,
 )
+from cvgraph_pf.priors import divide_gaussians
 
 
 class OneFix:
@@ -141,6 +142,21 @@ def test_a_gaussian_likelihoods_site_is_that_gaussian():
     site = site_from_likelihood(ll, predicted, n=41, span=5.0)
     np.testing.assert_allclose(site.mean, z, atol=0.02)
     np.testing.assert_allclose(site.cov, r, rtol=0.02)
+
+
+def test_dividing_gaussians_by_hand():
+    # N((1, 0), I/2) / N(0, I): information 2 - 1 = 1 a direction, and the
+    # site's mean (2 (1, 0) - 0) / 1.
+    site = divide_gaussians(np.array([1.0, 0.0]), np.eye(2) / 2, np.zeros(2), np.eye(2))
+    np.testing.assert_allclose(site.mean, [2.0, 0.0])
+    np.testing.assert_allclose(site.cov, np.eye(2))
+    # Along y the posterior is the prediction: the floor, and no pull.
+    site = divide_gaussians(
+        np.array([1.0, 5.0]), np.diag([0.5, 1.0]), np.zeros(2), np.eye(2)
+    )
+    np.testing.assert_allclose(site.mean, [2.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(site.cov, np.diag([1.0, 1e3]))
+    assert divide_gaussians(np.zeros(2), np.eye(2), np.zeros(2), np.eye(2)) is None
 
 
 def test_capf_site_pulls_toward_the_closer_descriptor_and_not_across():
