@@ -16,6 +16,15 @@ isam2:capf 11.00 / 13.53 (0.78 / 0.71), ×2 12.85 / 15.06 (0.84 / 0.77),
 ×4 15.42 / 18.69 (0.87 / 0.77), ×8 19.32 / 21.47 (0.87 / 0.81): a weaker
 site lets the track drift more than it buys consistency, so the site's
 shape, not its weight, is what is wrong.
+
+``--mixtures 1b,3`` adds iSAM2 with the site under a null that caps its cost
+at the likelihood's range over the grid (``1b``) and with three Gaussians
+fitted to the grid's posterior, each divided by the prediction, as a
+max-mixture (``3``; ``3b`` both). Measured (same seed): 1b 11.55 / 14.01
+(0.77 / 0.71), 3 376.80 / 149.82 (0.01 / 0.00): a max-mixture keeps one
+piece of a unimodal posterior, and a piece a third as wide, divided by the
+prediction, claims about eight times the prediction's information. The site
+filter itself: 11.16 / 14.32 (0.75 / 0.68), as inconsistent as the graph.
 """
 
 from __future__ import annotations
