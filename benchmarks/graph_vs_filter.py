@@ -1,8 +1,10 @@
-"""Why iSAM2 and the particle filter differ with the same model (``fix``, or
-``--model mh``):
+"""Why iSAM2 and the particle filter differ with the same model (``fix``,
+``--model mh`` or ``--model ppf``):
 the filter with more particles (does 200 weigh a bounded kernel too
 coarsely?) and iSAM2 that never relinearises (a past fix keeps the weight it
-had when it arrived, as a filter's past weights are spent).
+had when it arrived, as a filter's past weights are spent); with ``--mode``
+the filter reporting its heaviest cluster of particles, with ``--committed``
+(``mh``) the filter choosing one hypothesis per step as the graph does.
 
     CVGRAPH_DATA=… PYTHONPATH=. python benchmarks/graph_vs_filter.py --seeds 0,1,2
 
@@ -11,7 +13,10 @@ seed 0): iSAM2 never relinearised is within 1–2 % of the filter with 5000
 particles; relinearising is most of iSAM2's edge, particle count the rest. With
 ``--model mh`` (default seed 0) neither is: pf:mh 5.54 / 6.59, 5000
 particles 5.41 / 6.57, iSAM2 never relinearised 4.95 / 5.97, iSAM2 4.89 /
-5.90.
+5.90, the filter's mode 5.52 / 6.39, the committed filter 5.27 / 6.35. With
+``--model ppf`` (hard seed 1) the filter moves toward the graph (the exact,
+linear-Gaussian posterior) as its particles grow: 15.72 / 18.63 at 200,
+18.77 / 22.01 at 20 000, iSAM2 90.66 / 100.13.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from dataclasses import replace
 from unittest import mock
 
 import gtsam
+import numpy as np
 from _regimes import error_table, graph_method, study_parser
 
 import cvgraph_pf as pf
@@ -27,14 +33,36 @@ from cvgraph.graph import FactorGraphLocalizer, localizer
 from cvgraph.harness import methods
 
 
-def more_particles(n: int, model_name: str):
+def more_particles(n: int, model_name: str, cls=pf.ParticleFilter):
     def build(cfg, amap, rng):
         model = methods.MODELS[model_name](cfg)
-        return pf.ParticleFilter.from_config(
-            replace(cfg.filter, n_particles=n), amap, model, rng
-        )
+        return cls.from_config(replace(cfg.filter, n_particles=n), amap, model, rng)
 
     return build
+
+
+class ModeFilter(pf.ParticleFilter):
+    """The filter that reports the heaviest cluster of its cloud (mean-shift
+    over the particles, ``MODE_BANDWIDTH``), not the cloud's mean: a graph
+    commits to one hypothesis, a filter's mean lies between them. ``split``
+    counts the steps whose heaviest cluster holds under 90 % of the weight."""
+
+    MODE_BANDWIDTH = 15.0  # m: wider than a settled cloud, narrower than streets
+    split = 0
+
+    def estimate(self):
+        belief = super().estimate()
+        w = np.exp(self._log_w)
+        _, labels = pf.fixes.mean_shift(self._particles, self.MODE_BANDWIDTH)
+        mass = np.bincount(labels, weights=w)
+        heavy = labels == int(np.argmax(mass))
+        if mass.max() < 0.9:
+            ModeFilter.split += 1
+        wi = w[heavy] / w[heavy].sum()
+        mean = wi @ self._particles[heavy]
+        d = self._particles[heavy] - mean
+        cov = (d * wi[:, None]).T @ d + 1e-6 * np.eye(2)
+        return replace(belief, mean=mean, cov=cov)
 
 
 class NeverRelinearised(FactorGraphLocalizer):
@@ -48,6 +76,33 @@ class NeverRelinearised(FactorGraphLocalizer):
             return super().start(prior)
 
 
+class CommittedMixture:
+    """``MixtureFix`` as a graph uses it, for the filter: one hypothesis per
+    step, chosen by its plain Gaussian term at the cloud's mean (the graph
+    chooses at its estimate), and every particle weighed by that one's
+    kernelled term (the null: no update), where ``pf:mh`` lets each particle
+    take its own hypothesis."""
+
+    per_particle = False  # the choice needs the run's whole cloud
+
+    def __init__(self, model: pf.MixtureFix) -> None:
+        self.model = model
+        self.bandwidth = model.bandwidth
+
+    def log_likelihood(self, particles, evidence, aerial_map):
+        mix, fix, reason = self.model.mixture(evidence, aerial_map)
+        if mix is None:
+            return pf.Update(None, fix, reason)
+        at = particles.mean(axis=0, keepdims=True)
+        chosen = int(np.argmax(replace(mix, kernel=None).log_terms(at)[0]))
+        return pf.Update(mix.log_terms(particles)[:, chosen], fix)
+
+
+def committed(cfg, amap, rng):
+    model = CommittedMixture(methods.MODELS["mh"](cfg))
+    return pf.ParticleFilter.from_config(cfg.filter, amap, model, rng)
+
+
 def never_relinearised(model_name: str):
     return graph_method(methods.MODELS[model_name], localizer=NeverRelinearised)
 
@@ -55,7 +110,15 @@ def never_relinearised(model_name: str):
 def main() -> None:
     ap = study_parser(__doc__)
     ap.add_argument("--particles", default="1000,5000")
-    ap.add_argument("--model", default="fix", choices=("fix", "mh"))
+    ap.add_argument("--model", default="fix", choices=("fix", "mh", "ppf"))
+    ap.add_argument(
+        "--mode", action="store_true", help="also the filter reporting its mode"
+    )
+    ap.add_argument(
+        "--committed",
+        action="store_true",
+        help="with mh: also the filter with one hypothesis per step",
+    )
     args = ap.parse_args()
     m = args.model
     names = [f"pf:{m}", f"isam2:{m}"]
@@ -64,7 +127,15 @@ def main() -> None:
         names.append(f"pf:{m}-{n}")
     methods.register(f"isam2:{m}-norelin", never_relinearised(m), timed=True)
     names.append(f"isam2:{m}-norelin")
+    if args.mode:
+        methods.register(f"pf:{m}-mode", more_particles(200, m, ModeFilter))
+        names.append(f"pf:{m}-mode")
+    if m == "mh" and args.committed:
+        methods.register("pf:mh-committed", committed)
+        names.append("pf:mh-committed")
     error_table(names, args.regime, args.seeds)
+    if args.mode:
+        print(f"pf:{m}-mode: {ModeFilter.split} steps with a split cloud (< 0.9)")
 
 
 if __name__ == "__main__":
