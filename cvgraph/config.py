@@ -198,6 +198,9 @@ class ImuConfig:
     # Re-anchor after this many fixes beyond the kernel's gate that agree with
     # each other (None: never; see cvgraph.graph.imu.ImuGraph).
     reanchor_steps: int | None = None
+    # What a fix's kernel judges its disagreement by: "fix" (its covariance) or
+    # "innovation" (its covariance plus the prediction's; ImuGraph).
+    kernel_by: str = "fix"
 
 
 @dataclass

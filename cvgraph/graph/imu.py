@@ -4,13 +4,14 @@ position fixes as ``GPSFactor``s (GPS, or cross-view fixes lifted to 3-D)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import B, V, X
 
 from cvgraph_pf import Belief, Gaussian, ImuMotion, PositionPrior, settings_for
+from cvgraph_pf.kernels import kernel_width
 
 from ..errors import CvgraphError
 from .noise import gaussian, robust
@@ -218,6 +219,14 @@ class ImuGraph:
     last ten increments; ``reanchors`` counts it. Off by default
     (``lost_steps`` None): on the repetitive city a run of wrong fixes along
     a parallel street passes the test too (README, "The raw-IMU graph").
+
+    ``kernel_by`` says what a fix's robust kernel measures its disagreement
+    against: ``"fix"`` the fix's own covariance (as the velocity graph does),
+    ``"innovation"`` the fix's covariance plus the prediction's — the kernel's
+    width grows by the largest ratio of the two's standard deviations, so a
+    fix is discarded only when it disagrees with the estimate beyond both
+    their uncertainties, and a chain that has drifted (its covariance grown)
+    takes fixes again.
     """
 
     GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
@@ -229,6 +238,7 @@ class ImuGraph:
         aerial_map=None,
         lost_steps: int | None = None,
         agree_m: float = 20.0,
+        kernel_by: str = "fix",
     ) -> None:
         if getattr(model, "needs_prediction", False) or not callable(
             getattr(model, "priors", None)
@@ -238,6 +248,11 @@ class ImuGraph:
             )
         self.model, self.noise, self.aerial_map = model, noise or ImuNoise(), aerial_map
         self.lost_steps, self.agree_m = lost_steps, agree_m
+        if kernel_by not in ("fix", "innovation"):
+            raise CvgraphError(
+                f"imu.kernel_by: expected 'fix' or 'innovation', got {kernel_by!r}"
+            )
+        self.kernel_by = kernel_by
         self._loc: ImuLocalizer | None = None
 
     def start(self, prior: Gaussian) -> Belief:
@@ -279,6 +294,8 @@ class ImuGraph:
             predicted = Gaussian(self._last.mean, self._last.cov + motion.cov)
             answer = self.model.priors(evidence, self.aerial_map, predicted)
             priors = answer.priors
+            if self.kernel_by == "innovation":
+                priors = [widened(p, predicted.cov) for p in priors]
             if self._lost(priors, predicted):
                 latest = priors[0]
                 self.reanchors += 1
@@ -310,6 +327,20 @@ class ImuGraph:
         here = np.array([f + (self._odometry - o) for f, o in self._off])
         near = np.linalg.norm(here - np.median(here, axis=0), axis=1) <= self.agree_m
         return bool(near.mean() >= 0.6)
+
+
+def widened(prior: PositionPrior, predicted_cov: np.ndarray) -> PositionPrior:
+    """``prior`` with its kernel's width scaled so that the kernel measures a
+    disagreement against the fix's covariance plus ``predicted_cov``: by the
+    square root of the largest eigenvalue of cov⁻¹ (cov + predicted_cov), the
+    worst direction's ratio of the two standard deviations."""
+    if prior.kernel is None:
+        return prior
+    ratio = np.linalg.eigvals(np.linalg.solve(prior.cov, prior.cov + predicted_cov))
+    scale = float(np.sqrt(np.max(ratio.real)))
+    return replace(
+        prior, kernel_width=kernel_width(prior.kernel, prior.kernel_width) * scale
+    )
 
 
 def fuse_gps(

@@ -120,7 +120,13 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
         return pf.ParticleFilter.from_config(cfg.filter, amap, model, rng)
     if estimator == "imu":
         noise = ImuNoise.from_config(cfg.imu)
-        return ImuGraph(model, noise, amap, lost_steps=cfg.imu.reanchor_steps)
+        return ImuGraph(
+            model,
+            noise,
+            amap,
+            lost_steps=cfg.imu.reanchor_steps,
+            kernel_by=cfg.imu.kernel_by,
+        )
     return FactorGraphLocalizer.from_config(
         cfg.graph, GRAPH_MODES[estimator], step_s, cfg.ppf, model, amap
     )

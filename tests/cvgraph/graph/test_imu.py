@@ -7,7 +7,13 @@ from cvgraph.config import load_config
 from cvgraph.data.registry import resolve
 from cvgraph.errors import CvgraphError
 from cvgraph.graph import FixModel
-from cvgraph.graph.imu import ImuGraph, ImuNoise, fuse_gps, world_position_covariance
+from cvgraph.graph.imu import (
+    ImuGraph,
+    ImuNoise,
+    fuse_gps,
+    widened,
+    world_position_covariance,
+)
 
 
 @pytest.fixture(scope="module")
@@ -124,3 +130,15 @@ def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree(lost_steps):
     else:
         assert est.reanchors == 1
         assert np.linalg.norm(belief.mean - truth[-1]) < 2.0
+
+
+def test_an_innovation_kernel_widens_by_the_worst_directions_ratio():
+    # Fix σ 1 m east, 2 m north; prediction variance 3 m² east, none north:
+    # east's innovation is 2σ of the fix, north's 1σ, so the width doubles.
+    fix = pf.PositionPrior(np.zeros(2), np.diag([1.0, 4.0]), "gm", 1.5)
+    assert widened(fix, np.diag([3.0, 0.0])).kernel_width == pytest.approx(3.0)
+    assert widened(fix, np.zeros((2, 2))).kernel_width == pytest.approx(1.5)
+    plain = pf.PositionPrior(np.zeros(2), np.eye(2))
+    assert widened(plain, np.eye(2) * 8.0) is plain
+    with pytest.raises(CvgraphError, match=r"imu\.kernel_by"):
+        ImuGraph(pf.RobustFix(), kernel_by="state")
