@@ -29,10 +29,11 @@ def imu_variant(kernel_by: str, reanchor: int | None):
 def main() -> None:
     ap = study_parser(__doc__, "1", "hard")
     ap.add_argument("--reanchor", type=int, default=None)
+    ap.add_argument("--kernels", default="fix,innovation", help="imu.kernel_by values")
     ap.add_argument("--nees", action="store_true", help="also NEES and ±3σ shares")
     args = ap.parse_args()
     names = ["isam2:fix"]
-    for kernel_by in ("fix", "innovation"):
+    for kernel_by in args.kernels.split(","):
         name = f"imu:fix-by-{kernel_by}"
         methods.register(name, imu_variant(kernel_by, None), timed=True)
         names.append(name)
