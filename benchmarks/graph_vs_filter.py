@@ -33,10 +33,13 @@ from cvgraph.graph import FactorGraphLocalizer, localizer
 from cvgraph.harness import methods
 
 
-def more_particles(n: int, model_name: str, cls=pf.ParticleFilter):
+def more_particles(n: int | None, model_name: str, cls=pf.ParticleFilter):
+    """The filter ``cls`` with ``n`` particles (None: the config's count)."""
+
     def build(cfg, amap, rng):
         model = methods.MODELS[model_name](cfg)
-        return cls.from_config(replace(cfg.filter, n_particles=n), amap, model, rng)
+        conf = cfg.filter if n is None else replace(cfg.filter, n_particles=n)
+        return cls.from_config(conf, amap, model, rng)
 
     return build
 
@@ -128,7 +131,7 @@ def main() -> None:
     methods.register(f"isam2:{m}-norelin", never_relinearised(m), timed=True)
     names.append(f"isam2:{m}-norelin")
     if args.mode:
-        methods.register(f"pf:{m}-mode", more_particles(200, m, ModeFilter))
+        methods.register(f"pf:{m}-mode", more_particles(None, m, ModeFilter))
         names.append(f"pf:{m}-mode")
     if m == "mh" and args.committed:
         methods.register("pf:mh-committed", committed)

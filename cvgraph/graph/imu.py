@@ -202,6 +202,10 @@ class ImuLocalizer:
         return Belief(pose.translation()[:2], cov)
 
 
+# What a fix's kernel measures its disagreement against (ImuGraph's kernel_by).
+KERNEL_BY = ("fix", "innovation")
+
+
 class ImuGraph:
     """The estimator contract over ``ImuLocalizer``: each step's ``ImuMotion``
     brings the raw IMU since the previous image, and the measurement model's
@@ -248,9 +252,9 @@ class ImuGraph:
             )
         self.model, self.noise, self.aerial_map = model, noise or ImuNoise(), aerial_map
         self.lost_steps, self.agree_m = lost_steps, agree_m
-        if kernel_by not in ("fix", "innovation"):
+        if kernel_by not in KERNEL_BY:
             raise CvgraphError(
-                f"imu.kernel_by: expected 'fix' or 'innovation', got {kernel_by!r}"
+                f"imu.kernel_by: '{kernel_by}' is not one of {', '.join(KERNEL_BY)}"
             )
         self.kernel_by = kernel_by
         self._loc: ImuLocalizer | None = None
