@@ -197,7 +197,7 @@ class ImuConfig:
     gyro_bias_prior: float = 0.004  # rad/s
     # Re-anchor after this many fixes beyond the kernel's gate that agree with
     # each other (None: never; see cvgraph.graph.imu.ImuGraph).
-    reanchor_steps: int | None = None
+    reanchor_steps: int | None = 25
     # What a fix's kernel judges its disagreement by: "fix" (its covariance) or
     # "innovation" (its covariance plus the prediction's; ImuGraph).
     kernel_by: str = "fix"

@@ -220,9 +220,9 @@ class ImuGraph:
     (by the fix's covariance, as the kernel weighs it) and most of them (60 %)
     agree once carried to one time by the odometry (within ``agree_m``), the
     graph starts again at the latest fix, with the heading and speed of the
-    last ten increments; ``reanchors`` counts it. Off by default
-    (``lost_steps`` None): on the repetitive city a run of wrong fixes along
-    a parallel street passes the test too (README, "The raw-IMU graph").
+    last ten increments; ``reanchors`` counts it. ``lost_steps`` None turns
+    it off: on the repetitive city a run of wrong fixes along a parallel
+    street can pass the test too (README, "The raw-IMU graph").
 
     ``kernel_by`` says what a fix's robust kernel measures its disagreement
     against: ``"fix"`` the fix's own covariance (as the velocity graph does),
@@ -240,7 +240,7 @@ class ImuGraph:
         model,
         noise: ImuNoise | None = None,
         aerial_map=None,
-        lost_steps: int | None = None,
+        lost_steps: int | None = 25,
         agree_m: float = 20.0,
         kernel_by: str = "fix",
     ) -> None:

@@ -18,12 +18,21 @@ from cvgraph_pf.kernels import robust_loss, robust_weight
 PositionOf = Callable[[gtsam.Values, int], tuple[np.ndarray, np.ndarray]]
 
 
-def max_mixture_factor(key: int, mix: MixturePrior, position: PositionOf, dof: int):
+def max_mixture_factor(
+    key: int, mix: MixturePrior, position: PositionOf, dof: int, irls: bool = False
+):
     """The max-mixture factor of ``mix`` on node ``key`` (``dof`` tangent
     dimensions; ``position`` reads the node's position and its Jacobian). Its
     hypothesis is the one of least cost under the kernel, or with
     ``mix.choose_by == "gaussian"`` under the plain Gaussian, the kernel then
-    shaping only the chosen one's pull."""
+    shaping only the chosen one's pull.
+
+    Under a kernel its error is sized so that ½‖e‖² is the loss ρ and its
+    Jacobian scaled by √w (w = ρ'(e)/e); a Gauss–Newton step on that pair
+    pulls by √w·√(2ρ)/e where the loss's gradient is w. With ``irls`` the
+    residual handed to a linearisation is √w·e instead (iteratively
+    reweighted least squares, as GTSAM's robust noise models do), while the
+    error evaluated alone stays the loss."""
     whiten = [np.linalg.cholesky(np.linalg.inv(c)).T for c in mix.covs]  # WᵀW = Σ⁻¹
     # −log of each term's constant part; the null's is its whole term.
     gamma = np.array(
@@ -57,6 +66,8 @@ def max_mixture_factor(key: int, mix: MixturePrior, position: PositionOf, dof: i
         slope = np.sqrt(robust_weight(e2b, mix.kernel, mix.kernel_width))
         if jacobians is not None:
             jacobians[0] = np.vstack([slope * whiten[best] @ d_xy, np.zeros((1, dof))])
+            if irls:
+                size = slope
         return np.array([*(size * residuals[best]), offsets[best]])
 
     return gtsam.CustomFactor(

@@ -124,7 +124,7 @@ def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree(lost_steps):
         )
         motion = pf.ImuMotion.of(pf.Motion.isotropic(truth[i] - truth[i - 1], 0.1), seg)
         belief = est.step(motion, AtFix(truth[i]))
-    if lost_steps is None:  # the default: no re-anchor, and still far off
+    if lost_steps is None:  # no re-anchor: still far off
         assert est.reanchors == 0
         assert np.linalg.norm(belief.mean - truth[-1]) > 20.0
     else:

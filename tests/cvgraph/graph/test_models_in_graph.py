@@ -8,6 +8,7 @@ from gtsam.symbol_shorthand import X
 
 import cvgraph_pf as pf
 from cvgraph.graph import FactorGraphLocalizer, FixModel
+from cvgraph.graph.mixture import max_mixture_factor
 from cvgraph.graph.noise import gaussian, robust
 
 
@@ -210,3 +211,34 @@ def test_a_kernelled_max_mixture_costs_the_kernels_loss():
     np.testing.assert_allclose(
         np.array(costs) - losses, costs[0] - losses[0], atol=1e-9
     )
+
+
+@pytest.mark.parametrize("irls", [False, True])
+def test_a_kernelled_max_mixtures_linear_step_by_its_loss_or_by_irls(irls):
+    # One GM hypothesis (c = 1σ), σ 2 m, the position 4 m off (e = 2σ): the
+    # Jacobian is √w·W with w = c⁴/(c² + e²)² = 1/25; the residual √(2ρ) = √0.8
+    # (½‖r‖² the loss), or with IRLS √w·e = 0.4 — a lone step of 4 m, to the fix.
+    mix = pf.MixturePrior(
+        np.array([[4.0, 0.0]]),
+        np.array([np.eye(2) * 4.0]),
+        np.array([0.8]),
+        0.2,
+        1e6,
+        "gm",
+        None,
+        "gaussian",
+    )
+
+    def position(values, key):
+        return values.atPoint2(key), np.eye(2)
+
+    factor = max_mixture_factor(X(0), mix, position, 2, irls=irls)
+    values = gtsam.Values()
+    values.insert(X(0), np.zeros(2))
+    a, b = factor.linearize(values).jacobian()
+    np.testing.assert_allclose(a[:2], 0.1 * np.eye(2), atol=1e-12)
+    np.testing.assert_allclose(b[:2], [0.4 if irls else np.sqrt(0.8), 0.0], atol=1e-12)
+    step = np.linalg.lstsq(a[:2], b[:2], rcond=None)[0]
+    assert step[0] == pytest.approx(4.0 if irls else 4.0 * np.sqrt(5.0))
+    # The cost it reports is the loss either way: ½ · 4 / 5 plus the offset.
+    assert factor.error(values) - 0.5 * b[2] ** 2 == pytest.approx(0.4)
