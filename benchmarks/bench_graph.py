@@ -112,7 +112,7 @@ def main() -> None:
     out["rebuild_loop_step_ms_median"] = 1e3 * float(np.median(loop))
     out["rebuild_loop_last_step_ms"] = 1e3 * float(loop[-10:].mean())
     from cvgraph.data.kitti import load_kitti_imu
-    from cvgraph.graph.imu import fuse_gps
+    from cvgraph.graph.imu_gps import fuse_gps
 
     kitti = fuse_gps(load_kitti_imu())
     out["imu_kitti_keys"] = len(kitti["t"])

@@ -94,6 +94,22 @@ class MixturePrior:
         density at each point, the null last."""
         return self._terms(*self._parts(points))
 
+    def chosen_at(self, point: np.ndarray) -> PositionPrior | None:
+        """The hypothesis ``point (2,)`` is assigned (as a max-mixture factor
+        at that estimate would choose it, by ``choose_by``) as a
+        ``PositionPrior`` under the kernel, or None when it is the null."""
+        consts, maha2 = self._parts(np.asarray(point, dtype=np.float64)[None])
+        if self.choose_by == "gaussian":
+            terms = self._with_null(consts - 0.5 * maha2)
+        else:
+            terms = self._terms(consts, maha2)
+        c = int(np.argmax(terms[0]))
+        if c == len(self.weights):
+            return None
+        return PositionPrior(
+            self.means[c], self.covs[c], self.kernel, self.kernel_width
+        )
+
     def log_density(self, points: np.ndarray) -> np.ndarray:
         """The log of the mixture's density at each point ``(M, 2)`` (under
         ``"gaussian"``, of the term of each point's hypothesis)."""

@@ -10,7 +10,15 @@ import gtsam
 import numpy as np
 from gtsam.symbol_shorthand import B, V, X
 
-from cvgraph_pf import Belief, Gaussian, ImuMotion, PositionPrior, settings_for
+from cvgraph_pf import (
+    Belief,
+    Gaussian,
+    ImuMotion,
+    MixtureFix,
+    MixturePrior,
+    PositionPrior,
+    settings_for,
+)
 from cvgraph_pf.kernels import kernel_width
 
 from ..errors import CvgraphError
@@ -133,8 +141,11 @@ class ImuLocalizer:
         gyro: np.ndarray,
         fix: np.ndarray | None = None,
         fix_cov: np.ndarray | None = None,
-        priors: tuple[PositionPrior, ...] = (),
+        priors: tuple[PositionPrior | MixturePrior, ...] = (),
     ) -> Belief:
+        """One key at ``t``: the IMU samples since the last key, a ``fix``
+        (with ``fix_cov``) and ``priors``, a mixture's hypothesis chosen at the
+        IMU's prediction of this key."""
         if not np.isfinite(acc).all() or not np.isfinite(gyro).all():
             raise CvgraphError(f"imu: non-finite IMU samples before t = {t}")
         if t <= self.t:
@@ -172,6 +183,12 @@ class ImuLocalizer:
         if fix is not None:
             graph.add(self._gps(k, fix, fix_cov, self.kernel, None))
         for prior in priors:
+            if isinstance(prior, MixturePrior):
+                # Committed at the IMU's prediction, never chosen again: a
+                # max-mixture factor would cost a Python call per relinearisation.
+                prior = prior.chosen_at(pred.pose().translation()[:2])
+                if prior is None:
+                    continue
             graph.add(
                 self._gps(k, prior.mean, prior.cov, prior.kernel, prior.kernel_width)
             )
@@ -244,11 +261,13 @@ class ImuGraph:
         agree_m: float = 20.0,
         kernel_by: str = "fix",
     ) -> None:
-        if getattr(model, "needs_prediction", False) or not callable(
-            getattr(model, "priors", None)
-        ):
+        fix_like = not getattr(model, "needs_prediction", False) or isinstance(
+            model, MixtureFix
+        )
+        if not fix_like or not callable(getattr(model, "priors", None)):
             raise CvgraphError(
-                f"imu: the IMU graph takes fix-like models (fix, ppf), not {model!r}"
+                f"imu: the IMU graph takes fix-like models (fix, ppf, mh), "
+                f"not {model!r}"
             )
         self.model, self.noise, self.aerial_map = model, noise or ImuNoise(), aerial_map
         self.lost_steps, self.agree_m = lost_steps, agree_m
@@ -300,8 +319,9 @@ class ImuGraph:
             priors = answer.priors
             if self.kernel_by == "innovation":
                 priors = [widened(p, predicted.cov) for p in priors]
-            if self._lost(priors, predicted):
-                latest = priors[0]
+            candidates = _hypotheses(priors[0]) if priors else []
+            if self._lost(candidates, predicted):
+                latest = candidates[0]
                 self.reanchors += 1
                 self._off = []
                 self._begin(seg, latest.mean, latest.cov, self._recent, motion.cov)
@@ -310,16 +330,20 @@ class ImuGraph:
         )
         return self._last
 
-    def _lost(self, priors, predicted: Gaussian) -> bool:
+    def _lost(self, candidates: list[PositionPrior], predicted: Gaussian) -> bool:
         """Whether the last ``lost_steps`` fixes disagree with the estimate and
-        agree with each other."""
-        if not priors or self.lost_steps is None:
+        agree with each other (``candidates``: this step's fix, or a mixture's
+        hypotheses, largest first, all of which must disagree)."""
+        if not candidates or self.lost_steps is None:
             return False
         # Judged as the kernel judges a fix: by the fix's own covariance (the
         # estimate's grows without bound once it is off).
-        first = priors[0]
-        d = first.mean - predicted.mean
-        far = d @ np.linalg.solve(first.cov, d) > self.GATE2
+        first = candidates[0]
+        far = all(
+            (c.mean - predicted.mean) @ np.linalg.solve(c.cov, c.mean - predicted.mean)
+            > self.GATE2
+            for c in candidates
+        )
         if not far:
             self._off = []
             return False
@@ -333,65 +357,25 @@ class ImuGraph:
         return bool(near.mean() >= 0.6)
 
 
-def widened(prior: PositionPrior, predicted_cov: np.ndarray) -> PositionPrior:
+def _hypotheses(prior: PositionPrior | MixturePrior) -> list[PositionPrior]:
+    """A prior as its hypotheses, largest first (a fix is its own one)."""
+    if isinstance(prior, MixturePrior):
+        return [
+            PositionPrior(m, c, prior.kernel, prior.kernel_width)
+            for m, c in zip(prior.means, prior.covs, strict=True)
+        ]
+    return [prior]
+
+
+def widened(prior: PositionPrior | MixturePrior, predicted_cov: np.ndarray):
     """``prior`` with its kernel's width scaled so that the kernel measures a
     disagreement against the fix's covariance plus ``predicted_cov``: by the
     square root of the largest eigenvalue of cov⁻¹ (cov + predicted_cov), the
     worst direction's ratio of the two standard deviations."""
-    if prior.kernel is None:
-        return prior
+    if prior.kernel is None or isinstance(prior, MixturePrior):
+        return prior  # a mixture's hypotheses keep their kernels (ImuGraph)
     ratio = np.linalg.eigvals(np.linalg.solve(prior.cov, prior.cov + predicted_cov))
     scale = float(np.sqrt(np.max(ratio.real)))
     return replace(
         prior, kernel_width=kernel_width(prior.kernel, prior.kernel_width) * scale
     )
-
-
-def fuse_gps(
-    kitti,
-    gps_sigma: float = 1.0,
-    withhold: tuple[float, float] | None = None,
-    start: int = 1,
-) -> dict:
-    """Run ``ImuLocalizer`` over the KITTI drive with its GPS as position fixes,
-    optionally withholding the fixes between ``withhold`` seconds (from the
-    start). Returns keys' times, beliefs (mean, cov), the GPS, the withheld
-    mask and the seconds per key. ``start`` skips the first GPS fix, which
-    precedes a 2 s gap in the IMU record."""
-    import time
-
-    gps_t, gps = kitti.gps_t[start:], kitti.gps_xyz[start:]
-    v0 = (gps[1] - gps[0]) / (gps_t[1] - gps_t[0])
-    loc = ImuLocalizer(ImuNoise(**kitti.noise))
-    loc.start(gps_t[0], gps[0], np.eye(3) * gps_sigma**2, v0)
-    t = kitti.imu.t
-    held = np.zeros(len(gps_t), dtype=bool)
-    if withhold is not None:
-        rel = gps_t - gps_t[0]
-        held = (rel > withhold[0]) & (rel < withhold[1])
-    means, covs, secs = [], [], []
-    lo = np.searchsorted(t, gps_t[0], side="right")
-    for i in range(1, len(gps_t)):
-        hi = np.searchsorted(t, gps_t[i], side="right")
-        t0 = time.perf_counter()
-        fix = None if held[i] else gps[i]
-        b = loc.step(
-            gps_t[i],
-            t[lo:hi],
-            kitti.imu.acc[lo:hi],
-            kitti.imu.gyro[lo:hi],
-            fix,
-            np.eye(3) * gps_sigma**2,
-        )
-        secs.append(time.perf_counter() - t0)
-        means.append(b.mean)
-        covs.append(b.cov)
-        lo = hi
-    return {
-        "t": gps_t[1:],
-        "mean": np.array(means),
-        "cov": np.array(covs),
-        "gps": gps[1:, :2],
-        "withheld": held[1:],
-        "step_s": np.array(secs),
-    }

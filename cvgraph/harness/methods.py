@@ -31,7 +31,7 @@ MODELS: dict[str, Callable] = {
 GRAPH_MODES = {"isam2": "isam2", "fixed-lag": "fixed_lag", "smoother": "smoother"}
 ESTIMATORS = ("pf", *GRAPH_MODES, "imu")
 # The IMU graph (iSAM2 over IMU preintegration) takes Gaussian position priors.
-IMU_MODELS = ("fix", "ppf")
+IMU_MODELS = ("fix", "ppf", "mh")
 ALIASES = {
     "ppf": "pf:ppf",
     "capf": "pf:capf",

@@ -269,3 +269,20 @@ def test_choosing_by_the_gaussian_keeps_a_light_near_cluster():
     assert summed[1] > far + 5
     with pytest.raises(CvgraphError, match="choose_by"):
         MixtureFix(fm, choose_by="nearest")
+
+
+def test_a_mixture_commits_at_a_point_to_the_hypothesis_it_is_assigned():
+    fm = FixModel(
+        pairing_sigma=2.0, floor_sigma=1.0, spread_weight=1.0, correlation_steps=1.0
+    )
+    evidence = TwoFixes([100.0, 0.0], [0.0, 0.0])  # heavy far, light near
+    model = MixtureFix(fm, 2, 0.25, 1e4, kernel="gm", choose_by="gaussian")
+    (mix,) = model.priors(evidence, None, Gaussian.isotropic([0, 0], 1.0)).priors
+    near = mix.chosen_at(np.array([1.0, 0.0]))
+    # The light cluster's plain term is the largest at (1, 0): it, under GM.
+    np.testing.assert_allclose(near.mean, [0.0, 0.0])
+    np.testing.assert_allclose(near.cov, np.eye(2) * 1.8)
+    assert (near.kernel, near.kernel_width) == ("gm", None)
+    np.testing.assert_allclose(mix.chosen_at(np.array([99.0, 0.0])).mean, [100.0, 0.0])
+    # Far from both the null's term 0.25 / 10⁴ is the largest: nothing.
+    assert mix.chosen_at(np.array([50.0, 50.0])) is None

@@ -10,10 +10,10 @@ from cvgraph.graph import FixModel
 from cvgraph.graph.imu import (
     ImuGraph,
     ImuNoise,
-    fuse_gps,
     widened,
     world_position_covariance,
 )
+from cvgraph.graph.imu_gps import fuse_gps
 
 
 @pytest.fixture(scope="module")
@@ -69,27 +69,32 @@ class AtFix:
         return (self.fix,)
 
 
-def test_the_imu_method_recovers_a_straight_noise_free_drive():
-    # 10 s north-east at 10 m/s, images at 5 Hz, IMU at 100 Hz, no noise:
-    # a level body moving at constant velocity feels gravity alone.
+def _straight_drive(est, evidence_at):
+    """10 s north-east at 10 m/s, images at 5 Hz, IMU at 100 Hz, no noise (a
+    level body moving at constant velocity feels gravity alone), through
+    ``est`` with ``evidence_at(truth)`` per image; its errors in metres."""
     heading = np.pi / 4
     t_img = np.arange(51) * 0.2
     truth = 10.0 * t_img[:, None] * [np.cos(heading), np.sin(heading)]
     t_imu = np.arange(0.0, 10.0, 0.01)
     acc = np.tile([0.0, 0.0, 9.81], (len(t_imu), 1))
     gyro = np.zeros((len(t_imu), 3))
-    model = pf.RobustFix(FixModel(correlation_steps=1.0, floor_sigma=1.0))
-    est = ImuGraph(model, ImuNoise(gravity=9.81, gyro_bias_prior=1e-3))
     est.start(pf.Gaussian.isotropic(truth[0], 1.0))
-    beliefs = [est.step(None, AtFix(truth[0]))]
+    beliefs = [est.step(None, evidence_at(truth[0]))]
     for i in range(1, len(t_img)):
         lo, hi = np.searchsorted(t_imu, [t_img[i - 1], t_img[i]])
         seg = pf.ImuSegment(
             t_img[i - 1], t_img[i], t_imu[lo:hi], acc[lo:hi], gyro[lo:hi]
         )
         motion = pf.ImuMotion.of(pf.Motion.isotropic(truth[i] - truth[i - 1], 0.1), seg)
-        beliefs.append(est.step(motion, AtFix(truth[i])))
-    err = np.linalg.norm(np.array([b.mean for b in beliefs]) - truth, axis=1)
+        beliefs.append(est.step(motion, evidence_at(truth[i])))
+    return np.linalg.norm(np.array([b.mean for b in beliefs]) - truth, axis=1)
+
+
+def test_the_imu_method_recovers_a_straight_noise_free_drive():
+    model = pf.RobustFix(FixModel(correlation_steps=1.0, floor_sigma=1.0))
+    est = ImuGraph(model, ImuNoise(gravity=9.81, gyro_bias_prior=1e-3))
+    err = _straight_drive(est, AtFix)
     # Each fix alone is good to 3.4 m (σ); the IMU graph holds to 11 cm.
     assert err.max() < 0.25 and err.mean() < 0.1
 
@@ -142,3 +147,40 @@ def test_an_innovation_kernel_widens_by_the_worst_directions_ratio():
     assert widened(plain, np.eye(2) * 8.0) is plain
     with pytest.raises(CvgraphError, match=r"imu\.kernel_by"):
         ImuGraph(pf.RobustFix(), kernel_by="state")
+
+
+class WrongThenRight:
+    """Evidence whose largest cluster lies ``off`` from the truth and whose
+    second is at it."""
+
+    valid = True
+
+    def __init__(self, xy, off):
+        m = np.asarray(xy, float)
+        self.found = (
+            pf.Fix(m + off, np.zeros((2, 2)), 10, np.arange(10), m + off, 20),
+            pf.Fix(m, np.zeros((2, 2)), 5, np.arange(5), m, 20),
+        )
+
+    def fixes(self, k, bandwidth):
+        return self.found
+
+
+def test_the_imu_mixture_follows_a_second_cluster_where_the_fix_runs_off():
+    # The straight drive; each step's largest cluster 5 m north of the truth
+    # (2σ of its 2.5 m), its second at the truth.
+    fm = FixModel(correlation_steps=1.0, floor_sigma=1.0)
+    errors, reanchors = {}, {}
+    for name, model in [
+        ("fix", pf.RobustFix(fm)),
+        ("mh", pf.MixtureFix(fm, null_area=1e6, kernel="gm")),
+    ]:
+        est = ImuGraph(model, ImuNoise(gravity=9.81, gyro_bias_prior=1e-3))
+        errors[name] = _straight_drive(est, lambda xy: WrongThenRight(xy, [0.0, 5.0]))
+        reanchors[name] = est.reanchors
+    # Measured: mh within 11 cm throughout. The fix's pull turns the chain's
+    # heading, past the kernel's reach it runs off, and the re-anchor (25
+    # fixes that agree) puts it back on the wrong cluster, 5 m off.
+    assert errors["mh"].max() < 0.25 and reanchors["mh"] == 0
+    assert errors["fix"].max() > 20.0 and errors["fix"][-1] > 4.0
+    assert reanchors["fix"] == 1

@@ -12,8 +12,8 @@ from cvgraph.harness import methods
 
 def test_the_factorial_is_every_estimator_with_every_model():
     names = methods.factorial()
-    # pf, isam2, fixed-lag, smoother × ppf, capf, fix, mh; imu × fix, ppf.
-    assert names[0] == "dr" and len(names) == 1 + 4 * 4 + 2
+    # pf, isam2, fixed-lag, smoother × ppf, capf, fix, mh; imu × fix, ppf, mh.
+    assert names[0] == "dr" and len(names) == 1 + 4 * 4 + 3
     assert "imu:fix" in names and "imu:capf" not in names
     assert {"pf:ppf", "pf:capf", "pf:fix", "isam2:capf", "smoother:fix"} <= set(names)
     assert "fixed-lag:ppf" in names
@@ -51,7 +51,7 @@ def test_methods_are_built_from_their_two_halves():
 
 
 def test_the_imu_graph_takes_fix_like_models_only():
-    with pytest.raises(CvgraphError, match="IMU graph takes the models fix, ppf"):
+    with pytest.raises(CvgraphError, match="IMU graph takes the models fix, ppf, mh"):
         methods.canonical("imu:capf")
 
 
