@@ -248,6 +248,10 @@ class ImuGraph:
     fix is discarded only when it disagrees with the estimate beyond both
     their uncertainties, and a chain that has drifted (its covariance grown)
     takes fixes again.
+
+    With the ``mh`` model (``MixtureFix``) each key takes the hypothesis that
+    the IMU's prediction of it is assigned, or none for the null, and keeps
+    it (``ImuLocalizer.step``); its hypotheses keep their kernels' widths.
     """
 
     GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
