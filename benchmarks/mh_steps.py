@@ -10,7 +10,6 @@ difference in mean error; then the 50-step windows where ``mh`` loses most.
 
 from __future__ import annotations
 
-import csv
 import tempfile
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from cvgraph.descriptors.pipeline import ensure_descriptors
 from cvgraph.evidence.database import split_map
 from cvgraph.evidence.steps import DriveEvidence
 from cvgraph.harness.compare import run_comparison
+from cvgraph.harness.files import read_errors_csv
 
 NEAR_M = 25.0
 WINDOW = 50
@@ -31,21 +31,15 @@ METHODS = ("isam2:fix", "isam2:mh")
 
 def step_errors(out: Path) -> dict:
     """``{(split, method): (runs, steps) errors in m}`` from errors.csv."""
-    rows: dict = {}
-    with open(out / "errors.csv") as fh:
-        for r in csv.DictReader(fh):
-            runs = rows.setdefault((r["split"], r["method"]), {})
-            runs.setdefault(int(r["run"]), []).append(
-                np.hypot(float(r["ex"]), float(r["ey"]))
-            )
-    return {k: np.array([v[i] for i in sorted(v)]) for k, v in rows.items()}
+    blocks = read_errors_csv(out / "errors.csv")
+    by: dict = {}
+    for (split, method, _run), blk in sorted(blocks.items()):
+        by.setdefault((split, method), []).append(np.hypot(blk["ex"], blk["ey"]))
+    return {k: np.array(v) for k, v in by.items()}
 
 
-def hypothesis_kinds(cfg, split: str) -> dict[str, np.ndarray]:
+def hypothesis_kinds(cfg, resolved, ds, desc, split: str) -> dict[str, np.ndarray]:
     """Per step of ``split``: which of its used clusters lie near the truth."""
-    resolved = resolve("synthcity", cfg)
-    ds = resolved.load()
-    desc = ensure_descriptors(resolved, ds, cfg.train, progress=False)
     fixes = pf.MixtureFix.from_config(cfg.graph, cfg.ppf).fixes
     amap = split_map(ds, split, resolved.aerial_variant, desc, cfg.evidence.database)
     seq = ds.split(split)
@@ -80,6 +74,9 @@ def main() -> None:
             cfg, "synthcity", list(METHODS), cfg.runs, "known", out, progress=False
         )
         errors = step_errors(out)
+        resolved = resolve("synthcity", cfg)
+        ds = resolved.load()
+        desc = ensure_descriptors(resolved, ds, cfg.train, progress=False)
         for split in ("complete", "test"):
             ea, eb = errors[(split, fix)].mean(0), errors[(split, mh)].mean(0)
             n = len(ea)
@@ -89,7 +86,7 @@ def main() -> None:
             )
             print(f"| steps | share | {fix} | {mh} | part of the difference (m) |")
             print("|---|---:|---:|---:|---:|")
-            for kind, mask in hypothesis_kinds(cfg, split).items():
+            for kind, mask in hypothesis_kinds(cfg, resolved, ds, desc, split).items():
                 if mask.any():
                     print(
                         f"| {kind} | {mask.mean():.3f} | {ea[mask].mean():.2f} "

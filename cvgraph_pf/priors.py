@@ -94,16 +94,18 @@ class MixturePrior:
         density at each point, the null last."""
         return self._terms(*self._parts(points))
 
+    def _chosen(self, consts: np.ndarray, maha2: np.ndarray) -> np.ndarray:
+        """Each point's hypothesis (``C``: the null) by ``choose_by``."""
+        if self.choose_by == "gaussian":
+            return self._with_null(consts - 0.5 * maha2).argmax(axis=1)
+        return self._terms(consts, maha2).argmax(axis=1)
+
     def chosen_at(self, point: np.ndarray) -> PositionPrior | None:
         """The hypothesis ``point (2,)`` is assigned (as a max-mixture factor
         at that estimate would choose it, by ``choose_by``) as a
         ``PositionPrior`` under the kernel, or None when it is the null."""
         consts, maha2 = self._parts(np.asarray(point, dtype=np.float64)[None])
-        if self.choose_by == "gaussian":
-            terms = self._with_null(consts - 0.5 * maha2)
-        else:
-            terms = self._terms(consts, maha2)
-        c = int(np.argmax(terms[0]))
+        c = int(self._chosen(consts, maha2)[0])
         if c == len(self.weights):
             return None
         return PositionPrior(
@@ -116,7 +118,7 @@ class MixturePrior:
         consts, maha2 = self._parts(points)
         terms = self._terms(consts, maha2)
         if self.choose_by == "gaussian" and self.kernel is not None:
-            chosen = self._with_null(consts - 0.5 * maha2).argmax(axis=1)
+            chosen = self._chosen(consts, maha2)
             return terms[np.arange(len(terms)), chosen]
         top = terms.max(axis=1)
         return top + np.log(np.exp(terms - top[:, None]).sum(axis=1))
