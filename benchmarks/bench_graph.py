@@ -45,7 +45,7 @@ def _timed_run(loc, run, evidence, smoothed=False):
 def _rebuild_loop(loc_template, run, evidence, steps):
     """The reference: a new graph and a full LM solve at every step."""
     times = []
-    model = loc_template.fixes
+    model = loc_template.model.fixes  # the FixModel behind the graph's RobustFix
     graph = gtsam.NonlinearFactorGraph()
     values = gtsam.Values()
     graph.add(

@@ -195,6 +195,11 @@ class ImuConfig:
     gravity: float = 9.81
     acc_bias_prior: float = 0.1  # m/s², twice the generator's σ
     gyro_bias_prior: float = 0.004  # rad/s
+    # A ground vehicle's motion (None: not used): the start's roll and pitch
+    # level to this σ (rad), and the non-holonomic constraint, no sideways or
+    # vertical slip, to this σ per image step (m; see cvgraph.graph.imu).
+    level_sigma: float | None = None
+    nhc_sigma: float | None = None
     # Re-anchor after this many fixes beyond the kernel's gate that agree with
     # each other (None: never; see cvgraph.graph.imu.ImuGraph).
     reanchor_steps: int | None = 25

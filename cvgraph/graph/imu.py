@@ -28,7 +28,10 @@ from .noise import gaussian, robust
 @dataclass
 class ImuNoise:
     """Continuous-time IMU noise: white noise and bias random-walk sigmas
-    (the walk's per sample), and the prior sigmas of the initial biases."""
+    (the walk's per sample), and the prior sigmas of the initial biases; and
+    what a ground vehicle's motion adds (None: nothing): ``level_sigma``
+    (rad), the start's roll and pitch known to be level, and ``nhc_sigma``
+    (m per key), the non-holonomic constraint (``nhc_factor``)."""
 
     acc_sigma: float = 0.01
     gyro_sigma: float = 1.75e-4
@@ -38,6 +41,8 @@ class ImuNoise:
     gravity: float = 9.8
     acc_bias_prior: float = 0.1
     gyro_bias_prior: float = 5e-5
+    level_sigma: float | None = None
+    nhc_sigma: float | None = None
 
     @classmethod
     def from_config(cls, conf: object) -> ImuNoise:
@@ -51,6 +56,31 @@ def _params(n: ImuNoise) -> gtsam.PreintegrationParams:
     p.setGyroscopeCovariance(np.eye(3) * n.gyro_sigma**2)
     p.setIntegrationCovariance(np.eye(3) * max(n.integration_sigma, 1e-6) ** 2)
     return p
+
+
+def nhc_factor(
+    k: int, turn: gtsam.Rot3, length: float, sigma: float
+) -> gtsam.BetweenFactorPose3:
+    """The non-holonomic constraint between keys ``k - 1`` and ``k``: a wheeled
+    vehicle neither slips sideways nor leaves the road, so its displacement
+    from the previous key is the chord of an arc along its heading, at half
+    the heading change ``turn`` (the gyro's), ``length`` long (the IMU's
+    prediction) — to ``sigma`` m across the chord and vertically. The
+    rotation and the length are left to the ``ImuFactor`` (σ 10³ here)."""
+    half = 0.5 * turn.yaw()
+    chord = np.array([np.cos(half), np.sin(half), 0.0]) * length
+    # GTSAM measures the translation's error in the new key's frame, where the
+    # chord lies at -half: the free axis is turned onto it, so that a longer
+    # or shorter step is not read as a sideways one.
+    along = gtsam.Rot3.Yaw(-half).matrix()
+    cov = np.eye(6) * 1e6
+    cov[3:, 3:] = along @ np.diag([1e6, sigma**2, sigma**2]) @ along.T
+    return gtsam.BetweenFactorPose3(
+        X(k - 1),
+        X(k),
+        gtsam.Pose3(turn, chord),
+        gtsam.noiseModel.Gaussian.Covariance(cov),
+    )
 
 
 def world_position_covariance(pose: gtsam.Pose3, marginal6: np.ndarray) -> np.ndarray:
@@ -103,7 +133,8 @@ class ImuLocalizer:
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         pose = gtsam.Pose3(gtsam.Rot3.Yaw(yaw), np.asarray(position, float))
         # Orientation and velocity unknown at first: weak priors, the data decide.
-        pose_sigmas = np.r_[np.ones(3) * 1.0, np.sqrt(np.diag(cov))]
+        level = self.noise.level_sigma or 1.0  # roll and pitch
+        pose_sigmas = np.r_[level, level, 1.0, np.sqrt(np.diag(cov))]
         graph.add(
             gtsam.PriorFactorPose3(
                 X(0), pose, gtsam.noiseModel.Diagonal.Sigmas(pose_sigmas)
@@ -180,6 +211,10 @@ class ImuLocalizer:
         values.insert(X(k), pred.pose())
         values.insert(V(k), pred.velocity())
         values.insert(B(k), self._bias)
+        if self.noise.nhc_sigma is not None:
+            moved = self._state.pose().between(pred.pose()).translation()
+            length = float(np.linalg.norm(moved))
+            graph.add(nhc_factor(k, pim.deltaRij(), length, self.noise.nhc_sigma))
         if fix is not None:
             graph.add(self._gps(k, fix, fix_cov, self.kernel, None))
         for prior in priors:

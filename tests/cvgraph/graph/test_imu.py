@@ -1,6 +1,7 @@
 import gtsam
 import numpy as np
 import pytest
+from gtsam.symbol_shorthand import X
 
 import cvgraph_pf as pf
 from cvgraph.config import load_config
@@ -10,6 +11,7 @@ from cvgraph.graph import FixModel
 from cvgraph.graph.imu import (
     ImuGraph,
     ImuNoise,
+    nhc_factor,
     widened,
     world_position_covariance,
 )
@@ -184,3 +186,43 @@ def test_the_imu_mixture_follows_a_second_cluster_where_the_fix_runs_off():
     assert errors["mh"].max() < 0.25 and reanchors["mh"] == 0
     assert errors["fix"].max() > 20.0 and errors["fix"][-1] > 4.0
     assert reanchors["fix"] == 1
+
+
+def test_the_non_holonomic_constraint_by_hand():
+    # An arc of radius 20 m turning 0.4 rad: its chord, 2R sin 0.2 long at
+    # 0.2 rad, costs nothing; a step 1 m longer along it nothing either (the
+    # length is the IMU's to say); 0.3 m across it and 0.2 m up cost
+    # ½ (0.3² + 0.2²) / 0.1² = 6.5.
+    radius, turn = 20.0, 0.4
+    length = 2 * radius * np.sin(turn / 2)
+    factor = nhc_factor(1, gtsam.Rot3.Yaw(turn), length, 0.1)
+    along = np.array([np.cos(turn / 2), np.sin(turn / 2), 0.0])
+    across = np.array([-np.sin(turn / 2), np.cos(turn / 2), 0.0])
+    values = gtsam.Values()
+    values.insert(X(0), gtsam.Pose3())
+    for end, cost in [
+        (along * length, 0.0),
+        (along * (length + 1.0), 0.0),
+        (along * length + 0.3 * across + [0.0, 0.0, 0.2], 6.5),
+    ]:
+        values.insert_or_assign(X(1), gtsam.Pose3(gtsam.Rot3.Yaw(turn), end))
+        assert factor.error(values) == pytest.approx(cost, abs=1e-5)
+
+
+def test_a_ground_vehicles_constraints_keep_a_pulled_chain_from_running_off():
+    # The straight drive whose every fix is 5 m north of the truth (2σ): the
+    # plain chain turns and runs off (test above); level at the start, or
+    # held to its heading by the non-holonomic constraint, it follows the
+    # fixes' offset and no farther. Measured: 5.95 / 6.12 / 6.00 m at worst.
+    fm = FixModel(correlation_steps=1.0, floor_sigma=1.0)
+    for vehicle in [
+        {"level_sigma": 0.02},
+        {"nhc_sigma": 0.1},
+        {"level_sigma": 0.02, "nhc_sigma": 0.1},
+    ]:
+        noise = ImuNoise(gravity=9.81, gyro_bias_prior=1e-3, **vehicle)
+        est = ImuGraph(pf.RobustFix(fm), noise, lost_steps=None)
+        err = _straight_drive(est, lambda xy: WrongThenRight(xy, [0.0, 5.0]))
+        assert err.max() < 7.0, vehicle
+        est = ImuGraph(pf.RobustFix(fm), noise)
+        assert _straight_drive(est, AtFix).max() < 0.25, vehicle  # right fixes
