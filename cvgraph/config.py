@@ -196,10 +196,13 @@ class ImuConfig:
     acc_bias_prior: float = 0.1  # m/s², twice the generator's σ
     gyro_bias_prior: float = 0.004  # rad/s
     # A ground vehicle's motion (None: not used): the start's roll and pitch
-    # level to this σ (rad), and the non-holonomic constraint, no sideways or
-    # vertical slip, to this σ per image step (m; see cvgraph.graph.imu).
-    level_sigma: float | None = None
-    nhc_sigma: float | None = None
+    # level to this σ (rad; synthcity is flat, set your roads' grade), and the
+    # non-holonomic constraint, no sideways or vertical slip, to this σ per
+    # image step (m; see cvgraph.graph.imu.nhc_factor).
+    level_sigma: float | None = 0.02
+    nhc_sigma: float | None = 0.1
+    # Every key's height the start's, to this σ (m): a drive on a plane.
+    plane_sigma: float | None = None
     # Re-anchor after this many fixes beyond the kernel's gate that agree with
     # each other (None: never; see cvgraph.graph.imu.ImuGraph).
     reanchor_steps: int | None = 25

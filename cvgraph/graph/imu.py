@@ -31,7 +31,8 @@ class ImuNoise:
     (the walk's per sample), and the prior sigmas of the initial biases; and
     what a ground vehicle's motion adds (None: nothing): ``level_sigma``
     (rad), the start's roll and pitch known to be level, and ``nhc_sigma``
-    (m per key), the non-holonomic constraint (``nhc_factor``)."""
+    (m per key), the non-holonomic constraint (``nhc_factor``), and
+    ``plane_sigma`` (m), every key's height the start's: a drive on a plane."""
 
     acc_sigma: float = 0.01
     gyro_sigma: float = 1.75e-4
@@ -43,6 +44,7 @@ class ImuNoise:
     gyro_bias_prior: float = 5e-5
     level_sigma: float | None = None
     nhc_sigma: float | None = None
+    plane_sigma: float | None = None
 
     @classmethod
     def from_config(cls, conf: object) -> ImuNoise:
@@ -118,6 +120,7 @@ class ImuLocalizer:
         """The first key: ``position`` (3,) with ``cov`` (3, 3); ``velocity`` (3,)
         when known (else 0 with a 1000 m/s σ); ``yaw`` of the body frame."""
         self.k, self.t = 0, float(t0)
+        self._height = float(position[2])
         v0 = np.zeros(3) if velocity is None else np.asarray(velocity, float)
         v_sigma = 1000.0 if velocity is None else velocity_sigma
         params = gtsam.ISAM2Params()
@@ -215,6 +218,13 @@ class ImuLocalizer:
             moved = self._state.pose().between(pred.pose()).translation()
             length = float(np.linalg.norm(moved))
             graph.add(nhc_factor(k, pim.deltaRij(), length, self.noise.nhc_sigma))
+        if self.noise.plane_sigma is not None:
+            # Height only: the x-y part's σ of 1 km asks nothing of the fixes.
+            at = np.r_[pred.pose().translation()[:2], self._height]
+            sigmas = np.r_[1e3, 1e3, self.noise.plane_sigma]
+            graph.add(
+                gtsam.GPSFactor(X(k), at, gtsam.noiseModel.Diagonal.Sigmas(sigmas))
+            )
         if fix is not None:
             graph.add(self._gps(k, fix, fix_cov, self.kernel, None))
         for prior in priors:

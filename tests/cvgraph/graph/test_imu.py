@@ -10,6 +10,7 @@ from cvgraph.errors import CvgraphError
 from cvgraph.graph import FixModel
 from cvgraph.graph.imu import (
     ImuGraph,
+    ImuLocalizer,
     ImuNoise,
     nhc_factor,
     widened,
@@ -226,3 +227,20 @@ def test_a_ground_vehicles_constraints_keep_a_pulled_chain_from_running_off():
         assert err.max() < 7.0, vehicle
         est = ImuGraph(pf.RobustFix(fm), noise)
         assert _straight_drive(est, AtFix).max() < 0.25, vehicle  # right fixes
+
+
+@pytest.mark.parametrize("plane_sigma, height", [(None, 4.0), (0.1, 0.5)])
+def test_on_a_plane_a_keys_height_stays_the_starts(plane_sigma, height):
+    # An accelerometer reading 0.1 m/s² too much upwards that the bias prior
+    # (1e-4) cannot absorb: alone the chain climbs ½·0.1·10² = 5 m in 10 s;
+    # on a plane (σ 0.1 m) it stays within 0.5 m (measured: 4.90 m, 0.25 m).
+    noise = ImuNoise(gravity=9.81, acc_bias_prior=1e-4, plane_sigma=plane_sigma)
+    loc = ImuLocalizer(noise)
+    loc.start(0.0, np.zeros(3), np.eye(3), velocity=np.zeros(3), velocity_sigma=0.01)
+    t_imu = np.arange(0.0, 10.0, 0.01)
+    acc = np.tile([0.0, 0.0, 9.91], (len(t_imu), 1))
+    for k in range(1, 51):
+        lo, hi = np.searchsorted(t_imu, [(k - 1) * 0.2, k * 0.2])
+        loc.step(k * 0.2, t_imu[lo:hi], acc[lo:hi], np.zeros((hi - lo, 3)))
+    z = loc._isam.calculateEstimatePose3(X(loc.k)).translation()[2]
+    assert (abs(z) > height) if plane_sigma is None else (abs(z) < height)
