@@ -23,6 +23,7 @@ from cvgraph_pf.kernels import kernel_width
 
 from ..errors import CvgraphError
 from .noise import gaussian, robust
+from .vehicle import nhc_factor, plane_factor
 
 
 @dataclass
@@ -58,31 +59,6 @@ def _params(n: ImuNoise) -> gtsam.PreintegrationParams:
     p.setGyroscopeCovariance(np.eye(3) * n.gyro_sigma**2)
     p.setIntegrationCovariance(np.eye(3) * max(n.integration_sigma, 1e-6) ** 2)
     return p
-
-
-def nhc_factor(
-    k: int, turn: gtsam.Rot3, length: float, sigma: float
-) -> gtsam.BetweenFactorPose3:
-    """The non-holonomic constraint between keys ``k - 1`` and ``k``: a wheeled
-    vehicle neither slips sideways nor leaves the road, so its displacement
-    from the previous key is the chord of an arc along its heading, at half
-    the heading change ``turn`` (the gyro's), ``length`` long (the IMU's
-    prediction) — to ``sigma`` m across the chord and vertically. The
-    rotation and the length are left to the ``ImuFactor`` (σ 10³ here)."""
-    half = 0.5 * turn.yaw()
-    chord = np.array([np.cos(half), np.sin(half), 0.0]) * length
-    # GTSAM measures the translation's error in the new key's frame, where the
-    # chord lies at -half: the free axis is turned onto it, so that a longer
-    # or shorter step is not read as a sideways one.
-    along = gtsam.Rot3.Yaw(-half).matrix()
-    cov = np.eye(6) * 1e6
-    cov[3:, 3:] = along @ np.diag([1e6, sigma**2, sigma**2]) @ along.T
-    return gtsam.BetweenFactorPose3(
-        X(k - 1),
-        X(k),
-        gtsam.Pose3(turn, chord),
-        gtsam.noiseModel.Gaussian.Covariance(cov),
-    )
 
 
 def world_position_covariance(pose: gtsam.Pose3, marginal6: np.ndarray) -> np.ndarray:
@@ -219,11 +195,10 @@ class ImuLocalizer:
             length = float(np.linalg.norm(moved))
             graph.add(nhc_factor(k, pim.deltaRij(), length, self.noise.nhc_sigma))
         if self.noise.plane_sigma is not None:
-            # Height only: the x-y part's σ of 1 km asks nothing of the fixes.
-            at = np.r_[pred.pose().translation()[:2], self._height]
-            sigmas = np.r_[1e3, 1e3, self.noise.plane_sigma]
             graph.add(
-                gtsam.GPSFactor(X(k), at, gtsam.noiseModel.Diagonal.Sigmas(sigmas))
+                plane_factor(
+                    k, pred.pose().translation(), self._height, self.noise.plane_sigma
+                )
             )
         if fix is not None:
             graph.add(self._gps(k, fix, fix_cov, self.kernel, None))

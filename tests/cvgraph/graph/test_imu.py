@@ -12,11 +12,11 @@ from cvgraph.graph.imu import (
     ImuGraph,
     ImuLocalizer,
     ImuNoise,
-    nhc_factor,
     widened,
     world_position_covariance,
 )
 from cvgraph.graph.imu_gps import fuse_gps
+from cvgraph.graph.vehicle import nhc_factor
 
 
 @pytest.fixture(scope="module")
