@@ -5,10 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 from cvgraph.config import load_config
 from cvgraph.graph import FactorGraphLocalizer
+from cvgraph.harness import methods
 
 HARD = Path(__file__).parents[1] / "configs/hard.yaml"
 # name -> (config file, overrides): the default varied city, its grid style,
@@ -42,6 +44,17 @@ def graph_method(
     return build
 
 
+def imu_method(model: str = "fix", **imu_fields):
+    """A method factory: ``imu:model`` with ``imu_fields`` set in the config's
+    ``imu`` section (register it with ``timed=True``)."""
+
+    def build(cfg, amap, rng, step_s):
+        cfg = replace(cfg, imu=replace(cfg.imu, **imu_fields))
+        return methods.build(f"imu:{model}", cfg, amap, rng, step_s)
+
+    return build
+
+
 def regime_config(regime: str, seed: int):
     """The config of ``regime`` for city seed ``seed``."""
     path, sets = REGIMES[regime]
@@ -65,11 +78,21 @@ def every_seed(
     return rows
 
 
-def error_table(names: list[str], regime: str, seeds: str, nees: bool = False) -> None:
+def error_table(
+    names: list[str],
+    regime: str,
+    seeds: str,
+    nees: bool = False,
+    runs: int | None = None,
+    ms: bool = False,
+) -> None:
     """Print, seed by seed, each method's mean error (complete / test) from one
-    ``compare`` of ``names`` on the ``regime`` city (5 runs, known start);
-    with ``nees``, each cell also gives the share of steps with NEES ≤ 5.99
-    and inside ±3σ on the worse axis (complete / test)."""
+    ``compare`` of ``names`` on the ``regime`` city (the config's 5 runs unless
+    ``runs``, known start); with ``nees``, each cell also gives the share of
+    steps with NEES ≤ 5.99 and inside ±3σ on the worse axis (complete / test);
+    with ``ms``, the median milliseconds per step (complete / test; comparable
+    only within one seed's row, the first method also pays for the
+    evidence's memoised fixes)."""
     import tempfile
 
     from cvgraph.harness.compare import run_comparison
@@ -80,7 +103,7 @@ def error_table(names: list[str], regime: str, seeds: str, nees: bool = False) -
         cfg = regime_config(regime, int(s))
         out = Path(tempfile.mkdtemp(prefix="cvgraph-errors-")) / "r"
         result = run_comparison(
-            cfg, "synthcity", names, cfg.runs, "known", out, progress=False
+            cfg, "synthcity", names, runs or cfg.runs, "known", out, progress=False
         )
         by = {(r["method"], r["split"]): r for r in result["metrics"]}
         for r in by.values():
@@ -94,6 +117,7 @@ def error_table(names: list[str], regime: str, seeds: str, nees: bool = False) -
                 if nees
                 else ""
             )
+            + (f" ({_pair(by, m, 'step_ms')} ms)" if ms else "")
             for m in names
         ]
         print(f"| {s} | " + " | ".join(cells) + " |", flush=True)

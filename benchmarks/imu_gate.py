@@ -11,19 +11,9 @@ beyond the gate (``imu.reanchor_steps``).
 
 from __future__ import annotations
 
-from dataclasses import replace
-
-from _regimes import error_table, study_parser
+from _regimes import error_table, imu_method, study_parser
 
 from cvgraph.harness import methods
-
-
-def imu_variant(kernel_by: str, reanchor: int | None):
-    def build(cfg, amap, rng, step_s):
-        imu = replace(cfg.imu, kernel_by=kernel_by, reanchor_steps=reanchor)
-        return methods.build("imu:fix", replace(cfg, imu=imu), amap, rng, step_s)
-
-    return build
 
 
 def main() -> None:
@@ -35,11 +25,17 @@ def main() -> None:
     names = ["isam2:fix"]
     for kernel_by in args.kernels.split(","):
         name = f"imu:fix-by-{kernel_by}"
-        methods.register(name, imu_variant(kernel_by, None), timed=True)
+        methods.register(
+            name, imu_method(kernel_by=kernel_by, reanchor_steps=None), timed=True
+        )
         names.append(name)
         if args.reanchor:
             name += f"-reanchor{args.reanchor}"
-            methods.register(name, imu_variant(kernel_by, args.reanchor), timed=True)
+            methods.register(
+                name,
+                imu_method(kernel_by=kernel_by, reanchor_steps=args.reanchor),
+                timed=True,
+            )
             names.append(name)
     error_table(names, args.regime, args.seeds, nees=args.nees)
 

@@ -4,7 +4,7 @@ start level (``imu.level_sigma``), the non-holonomic constraint
 ``imu:fix`` (or ``--model mh``) with ``name=level/nhc/plane`` (``-`` for off),
 beside ``isam2:fix``; one ``compare`` per seed, ``isam2:fix`` first (it pays
 for the evidence's memoised fixes), so the milliseconds per step are
-comparable within a seed (the median over the complete drive's steps).
+comparable within a seed.
 
     CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/imu_vehicle.py \\
         --regime hard --seeds 7 --variants plain=-/-/-,vehicle=0.02/0.1/-
@@ -12,26 +12,11 @@ comparable within a seed (the median over the complete drive's steps).
 
 from __future__ import annotations
 
-import tempfile
-from dataclasses import replace
-from pathlib import Path
-
-from _regimes import regime_config, study_parser
+from _regimes import error_table, imu_method, study_parser
 
 from cvgraph.harness import methods
-from cvgraph.harness.compare import run_comparison
 
-
-def _value(text: str) -> float | None:
-    return None if text == "-" else float(text)
-
-
-def vehicle_variant(model: str, level, nhc, plane):
-    def build(cfg, amap, rng, step_s):
-        imu = replace(cfg.imu, level_sigma=level, nhc_sigma=nhc, plane_sigma=plane)
-        return methods.build(f"imu:{model}", replace(cfg, imu=imu), amap, rng, step_s)
-
-    return build
+FIELDS = ("level_sigma", "nhc_sigma", "plane_sigma")
 
 
 def main() -> None:
@@ -43,32 +28,12 @@ def main() -> None:
     names = ["isam2:fix"]
     for spec in args.variants.split(","):
         label, values = spec.split("=")
+        sigmas = [None if v == "-" else float(v) for v in values.split("/")]
         name = f"imu:{args.model}-{label}"
-        methods.register(
-            name, vehicle_variant(args.model, *map(_value, values.split("/"))), True
-        )
+        fields = dict(zip(FIELDS, sigmas, strict=True))
+        methods.register(name, imu_method(args.model, **fields), timed=True)
         names.append(name)
-    print(
-        "| seed | variant | mean error m, complete / test | NEES ≤ 5.99, test "
-        "| ±3σ worse axis, test | ms/step, complete |"
-    )
-    print("|---:|---|---:|---:|---:|---:|")
-    for s in args.seeds.split(","):
-        cfg = regime_config(args.regime, int(s))
-        runs = args.runs or cfg.runs
-        out = Path(tempfile.mkdtemp(prefix="cvgraph-imu-vehicle-")) / "r"
-        result = run_comparison(
-            cfg, "synthcity", names, runs, "known", out, progress=False
-        )
-        by = {(r["method"], r["split"]): r for r in result["metrics"]}
-        for name in names:
-            c, t = by[(name, "complete")], by[(name, "test")]
-            worse = min(t["within_3sigma_x"], t["within_3sigma_y"])
-            print(
-                f"| {s} | {name} | {c['mean_error']:.2f} / {t['mean_error']:.2f} "
-                f"| {t['nees_within_95']:.2f} | {worse:.2f} | {c['step_ms']:.2f} |",
-                flush=True,
-            )
+    error_table(names, args.regime, args.seeds, nees=True, runs=args.runs, ms=True)
 
 
 if __name__ == "__main__":

@@ -198,7 +198,7 @@ class ImuConfig:
     # A ground vehicle's motion (None: not used): the start's roll and pitch
     # level to this σ (rad; synthcity is flat, set your roads' grade), and the
     # non-holonomic constraint, no sideways or vertical slip, to this σ per
-    # image step (m; see cvgraph.graph.imu.nhc_factor).
+    # image step (m; see cvgraph.graph.vehicle.nhc_factor).
     level_sigma: float | None = 0.02
     nhc_sigma: float | None = 0.1
     # Every key's height the start's, to this σ (m): a drive on a plane.

@@ -112,7 +112,8 @@ class ImuLocalizer:
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         pose = gtsam.Pose3(gtsam.Rot3.Yaw(yaw), np.asarray(position, float))
         # Orientation and velocity unknown at first: weak priors, the data decide.
-        level = self.noise.level_sigma or 1.0  # roll and pitch
+        level = self.noise.level_sigma
+        level = 1.0 if level is None else level  # roll and pitch
         pose_sigmas = np.r_[level, level, 1.0, np.sqrt(np.diag(cov))]
         graph.add(
             gtsam.PriorFactorPose3(
@@ -191,7 +192,7 @@ class ImuLocalizer:
         values.insert(V(k), pred.velocity())
         values.insert(B(k), self._bias)
         if self.noise.nhc_sigma is not None:
-            moved = self._state.pose().between(pred.pose()).translation()
+            moved = pred.pose().translation() - self._state.pose().translation()
             length = float(np.linalg.norm(moved))
             graph.add(nhc_factor(k, pim.deltaRij(), length, self.noise.nhc_sigma))
         if self.noise.plane_sigma is not None:
