@@ -209,6 +209,10 @@ class ImuConfig:
     # What a fix's kernel judges its disagreement by: "fix" (its covariance) or
     # "innovation" (its covariance plus the prediction's; ImuGraph).
     kernel_by: str = "fix"
+    # Restart iSAM2 every this many keys from the newest key's joint marginal
+    # (None: hold the whole drive, whose step cost and relinearisation spikes
+    # grow with it; see cvgraph.graph.imu.ImuLocalizer).
+    window_steps: int | None = 50
 
 
 @dataclass

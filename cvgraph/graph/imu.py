@@ -4,7 +4,7 @@ position fixes as ``GPSFactor``s (GPS, or cross-view fixes lifted to 3-D)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import gtsam
 import numpy as np
@@ -12,18 +12,14 @@ from gtsam.symbol_shorthand import B, V, X
 
 from cvgraph_pf import (
     Belief,
-    Gaussian,
-    ImuMotion,
-    MixtureFix,
     MixturePrior,
     PositionPrior,
     settings_for,
 )
-from cvgraph_pf.kernels import kernel_width
 
 from ..errors import CvgraphError
 from .noise import gaussian, robust
-from .vehicle import nhc_factor, plane_factor
+from .vehicle import chord_heading, nhc_factor, plane_factor
 
 
 @dataclass
@@ -75,13 +71,29 @@ class ImuLocalizer:
     ``start(t0, position, yaw, speed)``; ``step(t, acc, gyro, fix, fix_cov)``
     with the IMU samples since the previous key (``fix`` None adds the IMU
     factor only); ``step`` returns the key's belief in the world frame.
+
+    ``window_steps``: every that many keys a fresh iSAM2 starts from the newest
+    key's joint marginal (pose, velocity, bias), so that a step's cost stays
+    that of a short drive; None holds the whole drive, whose relinearisations
+    then touch ever more keys (steps of 0.2–0.4 s late in a synthcity drive).
     """
 
     def __init__(
-        self, noise: ImuNoise | None = None, kernel: str | None = None
+        self,
+        noise: ImuNoise | None = None,
+        kernel: str | None = None,
+        window_steps: int | None = None,
     ) -> None:
+        if window_steps is not None and (
+            isinstance(window_steps, bool)
+            or not isinstance(window_steps, int)
+            or window_steps < 1
+        ):
+            raise CvgraphError(
+                f"imu.window_steps: {window_steps!r} is not null or an integer ≥ 1"
+            )
         self.noise = noise or ImuNoise()
-        self.kernel = kernel
+        self.kernel, self.window_steps = kernel, window_steps
         self._params = _params(self.noise)
 
     def start(
@@ -99,6 +111,7 @@ class ImuLocalizer:
         self._height = float(position[2])
         v0 = np.zeros(3) if velocity is None else np.asarray(velocity, float)
         v_sigma = 1000.0 if velocity is None else velocity_sigma
+        self._anchor = 0  # the key the current iSAM2 started from
         params = gtsam.ISAM2Params()
         params.setFactorization("QR")  # bias sigmas of 1e-6 make Cholesky fragile
         # Back-substitute only where the update moved the solution by > 1 cm:
@@ -108,6 +121,7 @@ class ImuLocalizer:
         gauss_newton = gtsam.ISAM2GaussNewtonParams()
         gauss_newton.setWildfireThreshold(0.01)
         params.setOptimizationParams(gauss_newton)
+        self._isam_params = params
         self._isam = gtsam.ISAM2(params)
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
         pose = gtsam.Pose3(gtsam.Rot3.Yaw(yaw), np.asarray(position, float))
@@ -163,11 +177,10 @@ class ImuLocalizer:
             raise CvgraphError(f"imu: key time {t} is not after {self.t}")
         pim = gtsam.PreintegratedImuMeasurements(self._params, self._bias)
         # Sample i holds from its time to the next sample's (the last one to t).
-        stamps = np.r_[np.clip(imu_t, self.t, t), t]
+        dts = np.diff(np.r_[np.clip(imu_t, self.t, t), t])
         for i in range(len(acc)):
-            dt = stamps[i + 1] - stamps[i]
-            if dt > 0:
-                pim.integrateMeasurement(acc[i], gyro[i], dt)
+            if dts[i] > 0:
+                pim.integrateMeasurement(acc[i], gyro[i], dts[i])
         if pim.deltaTij() <= 0:
             raise CvgraphError(f"imu: no IMU samples between t = {self.t} and {t}")
         self.k += 1
@@ -194,7 +207,15 @@ class ImuLocalizer:
         if self.noise.nhc_sigma is not None:
             moved = pred.pose().translation() - self._state.pose().translation()
             length = float(np.linalg.norm(moved))
-            graph.add(nhc_factor(k, pim.deltaRij(), length, self.noise.nhc_sigma))
+            graph.add(
+                nhc_factor(
+                    k,
+                    pim.deltaRij(),
+                    length,
+                    self.noise.nhc_sigma,
+                    self._chord_heading(acc, gyro, dts),
+                )
+            )
         if self.noise.plane_sigma is not None:
             graph.add(
                 plane_factor(
@@ -223,7 +244,49 @@ class ImuLocalizer:
             raise CvgraphError(f"imu: GTSAM could not solve key {k} ({exc})") from None
         self._state = gtsam.NavState(pose, velocity)
         self.t = float(t)
-        return self._belief()
+        belief = self._belief()
+        if self.window_steps is not None and k - self._anchor >= self.window_steps:
+            self._restart()
+        return belief
+
+    def _restart(self) -> None:
+        """A fresh iSAM2 holding the newest key alone, from its joint marginal
+        over pose, velocity and bias (a linear factor at the estimate)."""
+        k = self.k
+        keys = [X(k), V(k), B(k)]
+        joint = self._isam.jointMarginalInformation(gtsam.KeyVector(keys))
+        info = np.block([[joint.at(a, b) for b in keys] for a in keys])
+        w, vecs = np.linalg.eigh(0.5 * (info + info.T))
+        r = np.sqrt(np.clip(w, 0.0, None))[:, None] * vecs.T  # info = rᵀ r
+        at = gtsam.Values()
+        at.insert(X(k), self._state.pose())
+        at.insert(V(k), self._state.velocity())
+        at.insert(B(k), self._bias)
+        linear = gtsam.JacobianFactor(
+            X(k),
+            r[:, :6],
+            V(k),
+            r[:, 6:9],
+            B(k),
+            r[:, 9:],
+            np.zeros(15),
+            gtsam.noiseModel.Unit.Create(15),
+        )
+        graph = gtsam.NonlinearFactorGraph()
+        graph.add(gtsam.LinearContainerFactor(linear, at))
+        self._isam = gtsam.ISAM2(self._isam_params)
+        self._isam.update(graph, at)
+        self._anchor = k
+
+    def _chord_heading(self, acc, gyro, dts) -> float | None:
+        """The step's chord direction from its samples (``chord_heading``)."""
+        forward = self._state.pose().rotation().unrotate(self._state.velocity())[0]
+        return chord_heading(
+            np.asarray(gyro)[:, 2] - self._bias.gyroscope()[2],
+            np.asarray(acc)[:, 0] - self._bias.accelerometer()[0],
+            dts,
+            float(forward),
+        )
 
     @staticmethod
     def _gps(k: int, fix, fix_cov, kernel, width):
@@ -238,169 +301,3 @@ class ImuLocalizer:
         pose = self._isam.calculateEstimatePose3(X(k))
         cov = world_position_covariance(pose, self._isam.marginalCovariance(X(k)))
         return Belief(pose.translation()[:2], cov)
-
-
-# What a fix's kernel measures its disagreement against (ImuGraph's kernel_by).
-KERNEL_BY = ("fix", "innovation")
-
-
-class ImuGraph:
-    """The estimator contract over ``ImuLocalizer``: each step's ``ImuMotion``
-    brings the raw IMU since the previous image, and the measurement model's
-    position priors become GPS-like factors. Heading and speed come from the
-    IMU: only the start is set from the first increment (its direction and
-    speed, weakly held), as a driver's first seconds of odometry would give
-    them. The first image's evidence, before any IMU, is not used.
-
-    A stiff IMU chain that a run of wrong fixes has pulled off cannot come
-    back: the kernel then discards every later fix. So when the last
-    ``lost_steps`` fixes all lie beyond the χ²₂ 99.7 % gate of the estimate
-    (by the fix's covariance, as the kernel weighs it) and most of them (60 %)
-    agree once carried to one time by the odometry (within ``agree_m``), the
-    graph starts again at the latest fix, with the heading and speed of the
-    last ten increments; ``reanchors`` counts it. ``lost_steps`` None turns
-    it off: on the repetitive city a run of wrong fixes along a parallel
-    street can pass the test too (README, "The raw-IMU graph").
-
-    ``kernel_by`` says what a fix's robust kernel measures its disagreement
-    against: ``"fix"`` the fix's own covariance (as the velocity graph does),
-    ``"innovation"`` the fix's covariance plus the prediction's — the kernel's
-    width grows by the largest ratio of the two's standard deviations, so a
-    fix is discarded only when it disagrees with the estimate beyond both
-    their uncertainties, and a chain that has drifted (its covariance grown)
-    takes fixes again.
-
-    With the ``mh`` model (``MixtureFix``) each key takes the hypothesis that
-    the IMU's prediction of it is assigned, or none for the null, and keeps
-    it (``ImuLocalizer.step``); its hypotheses keep their kernels' widths.
-    """
-
-    GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
-
-    def __init__(
-        self,
-        model,
-        noise: ImuNoise | None = None,
-        aerial_map=None,
-        lost_steps: int | None = 25,
-        agree_m: float = 20.0,
-        kernel_by: str = "fix",
-    ) -> None:
-        fix_like = not getattr(model, "needs_prediction", False) or isinstance(
-            model, MixtureFix
-        )
-        if not fix_like or not callable(getattr(model, "priors", None)):
-            raise CvgraphError(
-                f"imu: the IMU graph takes fix-like models (fix, ppf, mh), "
-                f"not {model!r}"
-            )
-        self.model, self.noise, self.aerial_map = model, noise or ImuNoise(), aerial_map
-        self.lost_steps, self.agree_m = lost_steps, agree_m
-        if kernel_by not in KERNEL_BY:
-            raise CvgraphError(
-                f"imu.kernel_by: '{kernel_by}' is not one of {', '.join(KERNEL_BY)}"
-            )
-        self.kernel_by = kernel_by
-        self._loc: ImuLocalizer | None = None
-
-    def start(self, prior: Gaussian) -> Belief:
-        self._prior, self._loc = prior, None
-        self._last = Belief(np.asarray(prior.mean), np.asarray(prior.cov))
-        self._odometry = np.zeros(2)  # the increments' sum so far
-        self._recent: list[np.ndarray] = []  # the latest motions' increments
-        self._off: list[tuple[np.ndarray, np.ndarray]] = []  # (fix, odometry)
-        self.reanchors = 0
-        return self._last
-
-    def _begin(self, seg, mean, cov2, deltas, motion_cov) -> None:
-        dt = seg.t1 - seg.t0
-        v = np.r_[np.mean(deltas, axis=0) / dt, 0.0]
-        yaw = float(np.arctan2(v[1], v[0]))
-        cov = np.eye(3)
-        cov[:2, :2] = cov2
-        self._loc = ImuLocalizer(self.noise)
-        v_sigma = float(np.sqrt(np.trace(motion_cov) / 2 / len(deltas))) / dt + 0.1
-        self._loc.start(seg.t0, np.r_[mean, 0.0], cov, v, yaw, v_sigma)
-
-    def step(self, motion, evidence) -> Belief:
-        if motion is None:
-            return self._last
-        if not isinstance(motion, ImuMotion) or motion.imu is None:
-            raise CvgraphError(
-                "imu: this method needs the drive's IMU (an ImuMotion per step); "
-                "the data set has no imu.csv"
-            )
-        seg = motion.imu
-        self._odometry = self._odometry + motion.delta
-        self._recent = [*self._recent[-9:], np.asarray(motion.delta)]
-        if self._loc is None:
-            self._begin(
-                seg, self._prior.mean, self._prior.cov, [motion.delta], motion.cov
-            )
-        priors = ()
-        if evidence is not None and getattr(evidence, "valid", True):
-            predicted = Gaussian(self._last.mean, self._last.cov + motion.cov)
-            answer = self.model.priors(evidence, self.aerial_map, predicted)
-            priors = answer.priors
-            if self.kernel_by == "innovation":
-                priors = [widened(p, predicted.cov) for p in priors]
-            candidates = _hypotheses(priors[0]) if priors else []
-            if self._lost(candidates, predicted):
-                latest = candidates[0]
-                self.reanchors += 1
-                self._off = []
-                self._begin(seg, latest.mean, latest.cov, self._recent, motion.cov)
-        self._last = self._loc.step(
-            seg.t1, seg.t, seg.acc, seg.gyro, priors=tuple(priors)
-        )
-        return self._last
-
-    def _lost(self, candidates: list[PositionPrior], predicted: Gaussian) -> bool:
-        """Whether the last ``lost_steps`` fixes disagree with the estimate and
-        agree with each other (``candidates``: this step's fix, or a mixture's
-        hypotheses, largest first, all of which must disagree)."""
-        if not candidates or self.lost_steps is None:
-            return False
-        # Judged as the kernel judges a fix: by the fix's own covariance (the
-        # estimate's grows without bound once it is off).
-        first = candidates[0]
-        far = all(
-            (c.mean - predicted.mean) @ np.linalg.solve(c.cov, c.mean - predicted.mean)
-            > self.GATE2
-            for c in candidates
-        )
-        if not far:
-            self._off = []
-            return False
-        self._off = [*self._off[-(self.lost_steps - 1) :], (first.mean, self._odometry)]
-        if len(self._off) < self.lost_steps:
-            return False
-        # Each fix carried to now by the odometry since it was taken; most of
-        # them (wrong fixes come in too) must agree on one place.
-        here = np.array([f + (self._odometry - o) for f, o in self._off])
-        near = np.linalg.norm(here - np.median(here, axis=0), axis=1) <= self.agree_m
-        return bool(near.mean() >= 0.6)
-
-
-def _hypotheses(prior: PositionPrior | MixturePrior) -> list[PositionPrior]:
-    """A prior as its hypotheses, largest first (a fix is its own one)."""
-    if isinstance(prior, MixturePrior):
-        return [
-            PositionPrior(m, c, prior.kernel, prior.kernel_width)
-            for m, c in zip(prior.means, prior.covs, strict=True)
-        ]
-    return [prior]
-
-
-def widened(prior: PositionPrior | MixturePrior, predicted_cov: np.ndarray):
-    """``prior`` with its kernel's width scaled so that the kernel measures a
-    disagreement against the fix's covariance plus ``predicted_cov``: by the
-    square root of the largest eigenvalue of cov⁻¹ (cov + predicted_cov), the
-    worst direction's ratio of the two standard deviations."""
-    if prior.kernel is None or isinstance(prior, MixturePrior):
-        return prior  # a mixture's hypotheses keep their kernels (ImuGraph)
-    ratio = np.linalg.eigvals(np.linalg.solve(prior.cov, prior.cov + predicted_cov))
-    scale = float(np.sqrt(np.max(ratio.real)))
-    return replace(
-        prior, kernel_width=kernel_width(prior.kernel, prior.kernel_width) * scale
-    )

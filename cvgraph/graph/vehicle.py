@@ -10,15 +10,20 @@ from gtsam.symbol_shorthand import X
 
 
 def nhc_factor(
-    k: int, turn: gtsam.Rot3, length: float, sigma: float
+    k: int,
+    turn: gtsam.Rot3,
+    length: float,
+    sigma: float,
+    heading: float | None = None,
 ) -> gtsam.BetweenFactorPose3:
     """The non-holonomic constraint between keys ``k - 1`` and ``k``: a wheeled
     vehicle neither slips sideways nor leaves the road, so its displacement
-    from the previous key is the chord of an arc along its heading, at half
-    the heading change ``turn`` (the gyro's), ``length`` long (the IMU's
-    prediction) — to ``sigma`` m across the chord and vertically. The
-    rotation and the length are left to the ``ImuFactor`` (σ 10³ here)."""
-    half = 0.5 * turn.yaw()
+    from the previous key is a chord along its heading, ``length`` long (the
+    IMU's prediction), in the direction ``heading`` of the previous key's
+    frame (``chord_heading``; by default half the heading change ``turn``, an
+    arc's) — to ``sigma`` m across the chord and vertically. The rotation and
+    the length are left to the ``ImuFactor`` (σ 10³ here)."""
+    half = 0.5 * turn.yaw() if heading is None else heading
     chord = np.array([np.cos(half), np.sin(half), 0.0]) * length
     # GTSAM measures the translation's error in the new key's frame, where the
     # chord lies at -half: the free axis is turned onto it, so that a longer
@@ -32,6 +37,30 @@ def nhc_factor(
         gtsam.Pose3(turn, chord),
         gtsam.noiseModel.Gaussian.Covariance(cov),
     )
+
+
+def chord_heading(
+    gyro_z: np.ndarray, acc_x: np.ndarray, dt: np.ndarray, speed: float
+) -> float | None:
+    """The direction of a step's chord in its first key's frame, for a vehicle
+    that does not slip: the mean of its headings along the way weighted by its
+    speed, both integrated from the IMU samples (yaw rates ``gyro_z`` and
+    forward accelerations ``acc_x``, bias removed, over ``dt`` s each) from the
+    forward ``speed`` at the first key, each at its sample's midpoint. Half the
+    turn on an arc at a steady speed; where the turn is not steady (a corner
+    taken inside the step) the way the vehicle really went. ``None`` where it
+    hardly moved (the direction means nothing)."""
+    yaw_end = np.cumsum(gyro_z * dt)
+    speed_end = speed + np.cumsum(acc_x * dt)
+    yaw = yaw_end - 0.5 * gyro_z * dt
+    weight = (speed_end - 0.5 * acc_x * dt) * dt
+    east, north = (
+        float(np.sum(weight * np.cos(yaw))),
+        float(np.sum(weight * np.sin(yaw))),
+    )
+    if np.hypot(east, north) < 1e-3:
+        return None
+    return float(np.arctan2(north, east))
 
 
 def plane_factor(

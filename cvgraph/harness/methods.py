@@ -14,7 +14,8 @@ import cvgraph_pf as pf
 
 from ..errors import CvgraphError
 from ..graph import FactorGraphLocalizer
-from ..graph.imu import ImuGraph, ImuNoise
+from ..graph.imu import ImuNoise
+from ..graph.imu_graph import ImuGraph
 
 Factory = Callable[..., object]  # (cfg, aerial_map, rng) -> Estimator
 # Every entry is called as (cfg, aerial_map, rng, step_s).
@@ -126,6 +127,7 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
             amap,
             lost_steps=cfg.imu.reanchor_steps,
             kernel_by=cfg.imu.kernel_by,
+            window_steps=cfg.imu.window_steps,
         )
     return FactorGraphLocalizer.from_config(
         cfg.graph, GRAPH_MODES[estimator], step_s, cfg.ppf, model, amap

@@ -8,15 +8,10 @@ from cvgraph.config import load_config
 from cvgraph.data.registry import resolve
 from cvgraph.errors import CvgraphError
 from cvgraph.graph import FixModel
-from cvgraph.graph.imu import (
-    ImuGraph,
-    ImuLocalizer,
-    ImuNoise,
-    widened,
-    world_position_covariance,
-)
+from cvgraph.graph.imu import ImuLocalizer, ImuNoise, world_position_covariance
 from cvgraph.graph.imu_gps import fuse_gps
-from cvgraph.graph.vehicle import nhc_factor
+from cvgraph.graph.imu_graph import ImuGraph, widened
+from cvgraph.graph.vehicle import chord_heading, nhc_factor
 
 
 @pytest.fixture(scope="module")
@@ -210,6 +205,25 @@ def test_the_non_holonomic_constraint_by_hand():
         assert factor.error(values) == pytest.approx(cost, abs=1e-5)
 
 
+def test_a_steps_chord_goes_the_way_the_vehicle_went():
+    # 0.2 s in 1001 samples. An arc at a steady 10 m/s turning 1 rad/s: half
+    # the turn, 0.1 rad. A 90° corner taken at the step's middle sample at a
+    # steady speed: 45°. The same corner from rest at a steady 5 m/s²: the
+    # distance after the corner is 3 times that before it, atan 3 = 71.57°
+    # (the midpoint rule is exact for the speed; 0.01° for the corner sample).
+    n = 1001
+    dt = np.full(n, 0.2 / n)
+    assert chord_heading(np.ones(n), np.zeros(n), dt, 10.0) == pytest.approx(0.1)
+    corner = np.zeros(n)
+    corner[n // 2] = (np.pi / 2) / dt[0]
+    assert np.degrees(chord_heading(corner, np.zeros(n), dt, 10.0)) == pytest.approx(
+        45.0
+    )
+    from_rest = np.degrees(chord_heading(corner, np.full(n, 5.0), dt, 0.0))
+    assert from_rest == pytest.approx(np.degrees(np.arctan(3.0)), abs=0.02)
+    assert chord_heading(np.ones(n), np.zeros(n), dt, 0.0) is None  # standing
+
+
 def test_a_ground_vehicles_constraints_keep_a_pulled_chain_from_running_off():
     # The straight drive whose every fix is 5 m north of the truth (2σ): the
     # plain chain turns and runs off (test above); level at the start, or
@@ -244,3 +258,51 @@ def test_on_a_plane_a_keys_height_stays_the_starts(plane_sigma, height):
         loc.step(k * 0.2, t_imu[lo:hi], acc[lo:hi], np.zeros((hi - lo, 3)))
     z = loc._isam.calculateEstimatePose3(X(loc.k)).translation()[2]
     assert (abs(z) > height) if plane_sigma is None else (abs(z) < height)
+
+
+def _curving_drive(window_steps, n=60):
+    """12 s at 10 m/s on a gently weaving road, synthcity's IMU noise and 3 m
+    fixes every 0.2 s, through an ``ImuLocalizer``: its beliefs and the truth."""
+    rng = np.random.default_rng(3)
+    noise = ImuNoise.from_config(load_config().imu)
+    loc = ImuLocalizer(noise, kernel="gm", window_steps=window_steps)
+    loc.start(0.0, np.zeros(3), np.eye(3), np.array([10.0, 0, 0]), 0.0, 0.5)
+    t_imu = np.arange(0.0, n * 0.2 + 1, 0.01)
+    rate = 0.1 * np.sin(t_imu / 3)
+    acc = np.c_[np.zeros(len(t_imu)), 10.0 * rate, np.full(len(t_imu), 9.81)]
+    acc += rng.normal(0, 0.05, acc.shape)
+    gyro = np.c_[np.zeros((len(t_imu), 2)), rate] + rng.normal(0, 0.004, acc.shape)
+    yaw = np.cumsum(rate) * 0.01
+    xy = np.cumsum(10 * np.c_[np.cos(yaw), np.sin(yaw)] * 0.01, axis=0)
+    beliefs, truth = [], []
+    for k in range(1, n + 1):
+        lo, hi = np.searchsorted(t_imu, [(k - 1) * 0.2, k * 0.2])
+        fix = xy[hi] + rng.normal(0, 3, 2)
+        beliefs.append(
+            loc.step(k * 0.2, t_imu[lo:hi], acc[lo:hi], gyro[lo:hi], fix, np.eye(2) * 9)
+        )
+        truth.append(xy[hi])
+    return beliefs, np.array(truth)
+
+
+def test_a_windowed_imu_graph_restarts_from_its_marginal_and_changes_little():
+    # Restarted every 10 keys from the newest key's joint marginal, the
+    # localizer gives the whole drive's beliefs to within 0.25 m and 2 % in σ
+    # (measured: 0.14 m, 1.1 %; identical until the whole graph relinearises
+    # keys the window no longer holds), and no worse an error.
+    whole, truth = _curving_drive(None)
+    windowed, _ = _curving_drive(10)
+    for a, b in zip(whole, windowed, strict=True):
+        assert np.linalg.norm(a.mean - b.mean) < 0.25
+        assert np.sqrt(np.diag(b.cov)) == pytest.approx(
+            np.sqrt(np.diag(a.cov)), rel=0.02
+        )
+    for a, b in zip(whole[:10], windowed[:10], strict=True):
+        assert np.linalg.norm(a.mean - b.mean) < 1e-3
+    err = [
+        np.linalg.norm(np.array([b.mean for b in bs]) - truth, axis=1).mean()
+        for bs in (whole, windowed)
+    ]
+    assert err[1] < 1.1 * err[0]
+    with pytest.raises(CvgraphError, match=r"imu\.window_steps"):
+        ImuLocalizer(window_steps=0)

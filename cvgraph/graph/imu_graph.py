@@ -1,0 +1,189 @@
+"""The raw-IMU graph as an estimator (``imu:`` methods): ``ImuLocalizer``
+driven by each step's ``ImuMotion`` and a measurement model's priors, with
+re-anchoring when a run of wrong fixes has pulled the stiff chain off."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from cvgraph_pf import (
+    Belief,
+    Gaussian,
+    ImuMotion,
+    MixtureFix,
+    MixturePrior,
+    PositionPrior,
+)
+from cvgraph_pf.kernels import kernel_width
+
+from ..errors import CvgraphError
+from .imu import ImuLocalizer, ImuNoise
+
+# What a fix's kernel measures its disagreement against (ImuGraph's kernel_by).
+KERNEL_BY = ("fix", "innovation")
+
+
+class ImuGraph:
+    """The estimator contract over ``ImuLocalizer``: each step's ``ImuMotion``
+    brings the raw IMU since the previous image, and the measurement model's
+    position priors become GPS-like factors. Heading and speed come from the
+    IMU: only the start is set from the first increment (its direction and
+    speed, weakly held), as a driver's first seconds of odometry would give
+    them. The first image's evidence, before any IMU, is not used.
+
+    A stiff IMU chain that a run of wrong fixes has pulled off cannot come
+    back: the kernel then discards every later fix. So when the last
+    ``lost_steps`` fixes all lie beyond the χ²₂ 99.7 % gate of the estimate
+    (by the fix's covariance, as the kernel weighs it) and most of them (60 %)
+    agree once carried to one time by the odometry (within ``agree_m``), the
+    graph starts again at the latest fix, with the heading and speed of the
+    last ten increments; ``reanchors`` counts it. ``lost_steps`` None turns
+    it off: on the repetitive city a run of wrong fixes along a parallel
+    street can pass the test too (README, "The raw-IMU graph").
+
+    ``kernel_by`` says what a fix's robust kernel measures its disagreement
+    against: ``"fix"`` the fix's own covariance (as the velocity graph does),
+    ``"innovation"`` the fix's covariance plus the prediction's — the kernel's
+    width grows by the largest ratio of the two's standard deviations, so a
+    fix is discarded only when it disagrees with the estimate beyond both
+    their uncertainties, and a chain that has drifted (its covariance grown)
+    takes fixes again.
+
+    With the ``mh`` model (``MixtureFix``) each key takes the hypothesis that
+    the IMU's prediction of it is assigned, or none for the null, and keeps
+    it (``ImuLocalizer.step``); its hypotheses keep their kernels' widths.
+    ``window_steps`` is the localizer's (``imu.window_steps``).
+    """
+
+    GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
+
+    def __init__(
+        self,
+        model,
+        noise: ImuNoise | None = None,
+        aerial_map=None,
+        lost_steps: int | None = 25,
+        agree_m: float = 20.0,
+        kernel_by: str = "fix",
+        window_steps: int | None = None,
+    ) -> None:
+        fix_like = not getattr(model, "needs_prediction", False) or isinstance(
+            model, MixtureFix
+        )
+        if not fix_like or not callable(getattr(model, "priors", None)):
+            raise CvgraphError(
+                f"imu: the IMU graph takes fix-like models (fix, ppf, mh), "
+                f"not {model!r}"
+            )
+        self.model, self.noise, self.aerial_map = model, noise or ImuNoise(), aerial_map
+        self.lost_steps, self.agree_m = lost_steps, agree_m
+        if kernel_by not in KERNEL_BY:
+            raise CvgraphError(
+                f"imu.kernel_by: '{kernel_by}' is not one of {', '.join(KERNEL_BY)}"
+            )
+        self.kernel_by, self.window_steps = kernel_by, window_steps
+        self._loc: ImuLocalizer | None = None
+
+    def start(self, prior: Gaussian) -> Belief:
+        self._prior, self._loc = prior, None
+        self._last = Belief(np.asarray(prior.mean), np.asarray(prior.cov))
+        self._odometry = np.zeros(2)  # the increments' sum so far
+        self._recent: list[np.ndarray] = []  # the latest motions' increments
+        self._off: list[tuple[np.ndarray, np.ndarray]] = []  # (fix, odometry)
+        self.reanchors = 0
+        return self._last
+
+    def _begin(self, seg, mean, cov2, deltas, motion_cov) -> None:
+        dt = seg.t1 - seg.t0
+        v = np.r_[np.mean(deltas, axis=0) / dt, 0.0]
+        yaw = float(np.arctan2(v[1], v[0]))
+        cov = np.eye(3)
+        cov[:2, :2] = cov2
+        self._loc = ImuLocalizer(self.noise, window_steps=self.window_steps)
+        v_sigma = float(np.sqrt(np.trace(motion_cov) / 2 / len(deltas))) / dt + 0.1
+        self._loc.start(seg.t0, np.r_[mean, 0.0], cov, v, yaw, v_sigma)
+
+    def step(self, motion, evidence) -> Belief:
+        if motion is None:
+            return self._last
+        if not isinstance(motion, ImuMotion) or motion.imu is None:
+            raise CvgraphError(
+                "imu: this method needs the drive's IMU (an ImuMotion per step); "
+                "the data set has no imu.csv"
+            )
+        seg = motion.imu
+        self._odometry = self._odometry + motion.delta
+        self._recent = [*self._recent[-9:], np.asarray(motion.delta)]
+        if self._loc is None:
+            self._begin(
+                seg, self._prior.mean, self._prior.cov, [motion.delta], motion.cov
+            )
+        priors = ()
+        if evidence is not None and getattr(evidence, "valid", True):
+            predicted = Gaussian(self._last.mean, self._last.cov + motion.cov)
+            answer = self.model.priors(evidence, self.aerial_map, predicted)
+            priors = answer.priors
+            if self.kernel_by == "innovation":
+                priors = [widened(p, predicted.cov) for p in priors]
+            candidates = _hypotheses(priors[0]) if priors else []
+            if self._lost(candidates, predicted):
+                latest = candidates[0]
+                self.reanchors += 1
+                self._off = []
+                self._begin(seg, latest.mean, latest.cov, self._recent, motion.cov)
+        self._last = self._loc.step(
+            seg.t1, seg.t, seg.acc, seg.gyro, priors=tuple(priors)
+        )
+        return self._last
+
+    def _lost(self, candidates: list[PositionPrior], predicted: Gaussian) -> bool:
+        """Whether the last ``lost_steps`` fixes disagree with the estimate and
+        agree with each other (``candidates``: this step's fix, or a mixture's
+        hypotheses, largest first, all of which must disagree)."""
+        if not candidates or self.lost_steps is None:
+            return False
+        # Judged as the kernel judges a fix: by the fix's own covariance (the
+        # estimate's grows without bound once it is off).
+        first = candidates[0]
+        far = all(
+            (c.mean - predicted.mean) @ np.linalg.solve(c.cov, c.mean - predicted.mean)
+            > self.GATE2
+            for c in candidates
+        )
+        if not far:
+            self._off = []
+            return False
+        self._off = [*self._off[-(self.lost_steps - 1) :], (first.mean, self._odometry)]
+        if len(self._off) < self.lost_steps:
+            return False
+        # Each fix carried to now by the odometry since it was taken; most of
+        # them (wrong fixes come in too) must agree on one place.
+        here = np.array([f + (self._odometry - o) for f, o in self._off])
+        near = np.linalg.norm(here - np.median(here, axis=0), axis=1) <= self.agree_m
+        return bool(near.mean() >= 0.6)
+
+
+def _hypotheses(prior: PositionPrior | MixturePrior) -> list[PositionPrior]:
+    """A prior as its hypotheses, largest first (a fix is its own one)."""
+    if isinstance(prior, MixturePrior):
+        return [
+            PositionPrior(m, c, prior.kernel, prior.kernel_width)
+            for m, c in zip(prior.means, prior.covs, strict=True)
+        ]
+    return [prior]
+
+
+def widened(prior: PositionPrior | MixturePrior, predicted_cov: np.ndarray):
+    """``prior`` with its kernel's width scaled so that the kernel measures a
+    disagreement against the fix's covariance plus ``predicted_cov``: by the
+    square root of the largest eigenvalue of cov⁻¹ (cov + predicted_cov), the
+    worst direction's ratio of the two standard deviations."""
+    if prior.kernel is None or isinstance(prior, MixturePrior):
+        return prior  # a mixture's hypotheses keep their kernels (ImuGraph)
+    ratio = np.linalg.eigvals(np.linalg.solve(prior.cov, prior.cov + predicted_cov))
+    scale = float(np.sqrt(np.max(ratio.real)))
+    return replace(
+        prior, kernel_width=kernel_width(prior.kernel, prior.kernel_width) * scale
+    )
