@@ -90,7 +90,8 @@ def error_table(
     ``compare`` of ``names`` on the ``regime`` city (the config's 5 runs unless
     ``runs``, known start); with ``nees``, each cell also gives the share of
     steps with NEES ≤ 5.99 and inside ±3σ on the worse axis (complete / test);
-    with ``ms``, the median milliseconds per step (complete / test; comparable
+    with ``ms``, the median and 99th-percentile milliseconds per step
+    (complete / test; comparable
     only within one seed's row, the first method also pays for the
     evidence's memoised fixes)."""
     import tempfile
@@ -117,7 +118,11 @@ def error_table(
                 if nees
                 else ""
             )
-            + (f" ({_pair(by, m, 'step_ms')} ms)" if ms else "")
+            + (
+                f" ({_pair(by, m, 'step_ms')} ms, p99 {_pair(by, m, 'step_ms_p99')})"
+                if ms
+                else ""
+            )
             for m in names
         ]
         print(f"| {s} | " + " | ".join(cells) + " |", flush=True)

@@ -40,7 +40,7 @@ SETS = [
     "train.val_poses=20",
     "filter.n_particles=100",
 ]
-TIMINGS = {"step_ms", "wall_s"}
+TIMINGS = {"step_ms", "step_ms_p99", "wall_s"}
 
 
 def main() -> None:

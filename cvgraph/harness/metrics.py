@@ -43,6 +43,9 @@ class TrackMetrics:
     within_10m: float
     within_25m: float
     step_ms: float | None
+    # The 99th percentile of the time per step: the rare slow steps (a
+    # relinearisation, a restart) a median hides.
+    step_ms_p99: float | None = None
     # After a global start (None otherwise): the step and metres it converged
     # at (None when it never did), whether it never did, whether within 100
     # steps, and the mean error from that step on.
@@ -127,8 +130,8 @@ def track_metrics(
     """L2 error statistics, X/Y and lateral/longitudinal errors, the share of
     steps inside ±3σ per axis, the NEES (mean, median, share of steps within
     the χ²₂ 95 % point), the share within each of RECALL_RADII, the median
-    time per step; with ``start`` (a global start's step and metres), how
-    it converged."""
+    and 99th-percentile time per step; with ``start`` (a global start's step
+    and metres), how it converged."""
     e = step_errors(truth, mean, yaw)
     dist = e["error"]
     sigma = np.sqrt(np.clip(np.diagonal(cov, axis1=1, axis2=2), 0.0, None))
@@ -155,6 +158,7 @@ def track_metrics(
         nees_within_95=float((nees <= NEES_95).mean()),
         median_nees=float(np.median(nees)),
         step_ms=None if step_s is None else float(np.median(step_s) * 1e3),
+        step_ms_p99=None if step_s is None else float(np.percentile(step_s, 99) * 1e3),
         **within,
         **_start_fields(dist, start),
     )

@@ -246,7 +246,8 @@ def test_batched_runs_give_every_run_its_own_numbers(city, monkeypatch, capsys):
     assert (out_b / "errors.csv").read_bytes() == (out_a / "errors.csv").read_bytes()
     for a, b in zip(alone["metrics"], batched["metrics"], strict=True):
         a, b = dict(a), dict(b)
-        a.pop("step_ms"), b.pop("step_ms")
+        for timing in ("step_ms", "step_ms_p99"):
+            a.pop(timing), b.pop(timing)
         assert a == b
 
 

@@ -36,7 +36,7 @@ def _rows(table: Path) -> list[dict]:
 
 
 def _figures(row: dict) -> dict:
-    return {k: v for k, v in row.items() if k != "step_ms"}
+    return {k: v for k, v in row.items() if k not in ("step_ms", "step_ms_p99")}
 
 
 def _wait_for(what, timeout: float, every: float = 0.02):
