@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -85,6 +87,14 @@ class AerialMap:
     def dim(self) -> int:
         """Descriptor dimension D."""
         return self.descriptors.shape[1]
+
+    @cached_property
+    def span(self) -> np.ndarray:
+        """The width and height (m) of the geotags' bounding box (``xy`` is
+        read-only, so it is computed once)."""
+        span = np.ptp(self.xy, axis=0)
+        span.setflags(write=False)
+        return span
 
     def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Index of the aerial image nearest each point ``(M, 2)``, and its distance."""

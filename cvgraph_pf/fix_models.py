@@ -95,7 +95,7 @@ def map_area(aerial_map: AerialMap | None) -> float:
         raise CvgraphError(
             "MixtureFix: give null_area, or the aerial map to take it from"
         )
-    span = np.ptp(aerial_map.xy, axis=0)
+    span = aerial_map.span
     return float(max(span[0] * span[1], 1e6))
 
 

@@ -70,16 +70,10 @@ class MixturePrior:
         """Each hypothesis' log weight over its normaliser ``(C,)`` and its
         squared Mahalanobis distance at each point ``(len(points), C)``."""
         pts = np.atleast_2d(points)
-        maha2 = np.empty((len(pts), len(self.weights)))
-        consts = np.empty(len(self.weights))
-        for c, (mu, cov, w) in enumerate(
-            zip(self.means, self.covs, self.weights, strict=True)
-        ):
-            d = pts - mu
-            maha2[:, c] = np.einsum("ij,jk,ik->i", d, np.linalg.inv(cov), d)
-            log_norm = np.log(2 * np.pi) + 0.5 * np.linalg.slogdet(cov)[1]
-            consts[c] = np.log(w) - log_norm
-        return consts, maha2
+        d = pts[:, None, :] - self.means[None, :, :]
+        maha2 = np.einsum("pci,cij,pcj->pc", d, np.linalg.inv(self.covs), d)
+        log_norm = np.log(2 * np.pi) + 0.5 * np.linalg.slogdet(self.covs)[1]
+        return np.log(self.weights) - log_norm, maha2
 
     def _with_null(self, terms: np.ndarray) -> np.ndarray:
         null = np.full((len(terms), 1), np.log(self.null_weight / self.null_area))
