@@ -91,9 +91,8 @@ def error_table(
     ``runs``, known start); with ``nees``, each cell also gives the share of
     steps with NEES ≤ 5.99 and inside ±3σ on the worse axis (complete / test);
     with ``ms``, the median and 99th-percentile milliseconds per step
-    (complete / test; comparable
-    only within one seed's row, the first method also pays for the
-    evidence's memoised fixes)."""
+    (complete / test; comparable only within one seed's row, the first
+    method also pays for the evidence's memoised fixes)."""
     import tempfile
 
     from cvgraph.harness.compare import run_comparison

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from _regimes import error_table, imu_method, study_parser
 
+from cvgraph.config import parse_override
 from cvgraph.harness import methods
 
 FIELDS = ("level_sigma", "nhc_sigma", "plane_sigma")
@@ -45,8 +46,8 @@ def _fields(values: str) -> dict:
     fields = {}
     for pair in filter(None, values.split(";")):
         key, value = pair.split(":")
-        number = None if value == "-" else float(value)
-        fields[key] = int(number) if key == "window_steps" and number else number
+        parsed = parse_override(f"{key}={value}")[key]  # as --set reads it
+        fields[key] = None if value == "-" else parsed
     return fields
 
 

@@ -16,6 +16,7 @@ from cvgraph_pf import (
     PositionPrior,
     settings_for,
 )
+from cvgraph_pf._validate import positive_int
 
 from ..errors import CvgraphError
 from .noise import gaussian, robust
@@ -84,14 +85,8 @@ class ImuLocalizer:
         kernel: str | None = None,
         window_steps: int | None = None,
     ) -> None:
-        if window_steps is not None and (
-            isinstance(window_steps, bool)
-            or not isinstance(window_steps, int)
-            or window_steps < 1
-        ):
-            raise CvgraphError(
-                f"imu.window_steps: {window_steps!r} is not null or an integer ≥ 1"
-            )
+        if window_steps is not None:
+            window_steps = positive_int(window_steps, "imu.window_steps")
         self.noise = noise or ImuNoise()
         self.kernel, self.window_steps = kernel, window_steps
         self._params = _params(self.noise)
@@ -297,7 +292,8 @@ class ImuLocalizer:
         return gtsam.GPSFactor(X(k), f, robust(gaussian(cov), kernel, width))
 
     def _belief(self) -> Belief:
-        k = self.k
-        pose = self._isam.calculateEstimatePose3(X(k))
-        cov = world_position_covariance(pose, self._isam.marginalCovariance(X(k)))
+        """The newest key's belief: its estimate (``_state``, read once per
+        step) and its marginal."""
+        pose = self._state.pose()
+        cov = world_position_covariance(pose, self._isam.marginalCovariance(X(self.k)))
         return Belief(pose.translation()[:2], cov)
