@@ -227,7 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_embed)
     p = dataset_command(
         "recall",
-        "retrieval recall at top-1 % / top-10 % and its curve",
+        "retrieval recall at top-1 %% / top-10 %% and its curve",
         "synthcity_test",
     )
     p.add_argument("--descriptors", help="use this descriptor file instead")

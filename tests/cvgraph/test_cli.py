@@ -25,3 +25,23 @@ def test_python_dash_m_and_version():
         [sys.executable, "-m", "cvgraph", "--version"], capture_output=True, text=True
     )
     assert done.returncode == 0 and done.stdout.startswith("cvgraph ")
+
+
+def test_every_commands_help_renders(capsys):
+    from cvgraph.cli import build_parser
+
+    def commands(parser, path):
+        yield path
+        for action in parser._actions:
+            if isinstance(getattr(action, "choices", None), dict):
+                for name, sub in action.choices.items():
+                    yield from commands(sub, [*path, name])
+
+    paths = list(commands(build_parser(), []))
+    assert ["recall"] in paths and ["dataset", "make"] in paths
+    for path in paths:
+        try:
+            main([*path, "--help"])
+        except SystemExit as stop:
+            assert stop.code == 0, path
+        assert "usage:" in capsys.readouterr().out, path
