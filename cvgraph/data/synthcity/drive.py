@@ -36,11 +36,33 @@ class Walk:
 
 
 class Stuck(Exception):
-    """A walk reached a node it cannot leave (every street there is banned)."""
+    """A walk reached a node it cannot leave (every street there is banned or
+    a turn too sharp to drive)."""
+
+
+# A car takes no turn sharper than this at a junction: the hairpins of acute
+# junctions and the U-turn at a dead end would be a reversal within one image
+# step at the speeds below.
+MAX_TURN = np.radians(120)
+# A calm driver: bends at this lateral acceleration, braking before them and
+# speeding up after them at the along-track one, never over V_MAX.
+A_LAT, A_LON = 2.5, 1.5  # m/s²
+V_MIN, V_MAX = 2.0, 12.0  # m/s
 
 
 def _turn(a: float, b: float) -> float:
     return abs((a - b + np.pi) % (2 * np.pi) - np.pi)
+
+
+def _drivable(g: StreetGraph, node: int, heading, banned) -> list[tuple[int, int]]:
+    """``(neighbour, edge)`` pairs a car arriving at ``node`` with ``heading``
+    (None: standing) can take: not banned, the turn no sharper than MAX_TURN."""
+    return [
+        (n, e)
+        for n, e in g.neighbours(node)
+        if e not in banned
+        and (heading is None or _turn(g.heading(e, node), heading) <= MAX_TURN)
+    ]
 
 
 def _walk(
@@ -49,13 +71,20 @@ def _walk(
     length_m: float,
     rng: np.random.Generator,
     banned: frozenset = frozenset(),
+    heading: float | None = None,
 ) -> Walk:
-    """A walk from ``start`` of at least ``length_m`` metres that prefers
-    streets not yet driven and going straight on, never using ``banned``."""
+    """A walk from ``start`` (arriving there with ``heading``, None: from
+    standing) of at least ``length_m`` metres that prefers streets not yet
+    driven and going straight on, never using ``banned``, never turning
+    sharper than MAX_TURN and never into a street it could not leave."""
     nodes, edges, used = [start], [], set()
-    node, prev, heading, total = start, None, None, 0.0
+    node, prev, total = start, None, 0.0
     while total < length_m:
-        options = [(n, e) for n, e in g.neighbours(node) if e not in banned]
+        options = [
+            (n, e)
+            for n, e in _drivable(g, node, heading, banned)
+            if _drivable(g, n, g.heading(e, node, at_end=True), banned)
+        ]
         if not options:
             raise Stuck
         fresh = [o for o in options if o[1] not in used and o[0] != prev]
@@ -97,15 +126,27 @@ def _polyline(
     ), starts
 
 
+def _speed(s: np.ndarray, heading: np.ndarray, rng: np.random.Generator):
+    """Speed (m/s) at the arc lengths ``s`` of a line with ``heading``: a
+    cruising speed that drifts by ±5 %, no more than A_LAT allows in a bend,
+    and reached from and left towards the bends at A_LON."""
+    curvature = np.abs(np.gradient(heading, s, edge_order=1))
+    cruise = V_MAX * (0.95 + 0.05 * np.sin(s / rng.uniform(80, 200)))
+    v2 = np.clip(A_LAT / np.maximum(curvature, 1e-6), V_MIN**2, cruise**2)
+    room = 2 * A_LON * np.diff(s)
+    for i in range(1, len(v2)):  # speeding up out of a bend
+        v2[i] = min(v2[i], v2[i - 1] + room[i - 1])
+    for i in range(len(v2) - 2, -1, -1):  # braking before one
+        v2[i] = min(v2[i], v2[i + 1] + room[i])
+    return np.sqrt(v2)
+
+
 def _sample(line: np.ndarray, n: int, rate: float, rng: np.random.Generator) -> Poses:
-    """``n`` poses at ``rate`` Hz along ``line``, slower through curves."""
+    """``n`` poses at ``rate`` Hz along ``line``, slower through bends."""
     seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
     s = np.r_[0.0, np.cumsum(seg)]
     heading = np.unwrap(np.arctan2(*np.gradient(line, axis=0).T[::-1]))
-    curvature = np.abs(np.gradient(heading, s, edge_order=1))
-    speed = np.clip(np.sqrt(2.5 / np.maximum(curvature, 1e-6)), 6.0, 12.0)
-    speed = uniform_filter1d(speed, size=25, mode="nearest")
-    speed *= 1 + 0.05 * np.sin(s / rng.uniform(80, 200))
+    speed = _speed(s, heading, rng)
     pos = [0.0]
     for _ in range(n - 1):
         pos.append(pos[-1] + float(np.interp(pos[-1], s, speed)) / rate)
@@ -179,7 +220,11 @@ def _route(g, junction, n_train, n_test, rate, rng, share=False):
     metres = 2.6 * 12.0 / rate  # generous: poses are at most 2.4 m apart
     test_walk = _walk(g, junction, n_test * metres / 2.4 * 1.1, rng)
     banned = frozenset() if share else frozenset(test_walk.edges)
-    train_walk = _walk(g, junction, n_train * metres / 2.4 * 1.1, rng, banned)
+    # The drive arrives along the training walk's first street, reversed, and
+    # leaves along the test walk's: the training walk starts as if it had
+    # arrived against the test walk's direction, which bounds that turn.
+    away = g.heading(test_walk.edges[0], junction) + np.pi
+    train_walk = _walk(g, junction, n_train * metres / 2.4 * 1.1, rng, banned, away)
     edges = train_walk.edges + test_walk.edges
     distinct = sum(g.length(e) for e in set(edges))
     walk = Walk(

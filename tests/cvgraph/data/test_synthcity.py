@@ -86,9 +86,10 @@ def test_the_papers_drive_protocol_on_the_default_city(style):
         drive.split == "test"
     ).sum() == 867
     step = np.linalg.norm(np.diff(route.xy, axis=0), axis=1)
-    assert step.min() >= 1.0 and step.max() <= 3.0
+    assert step.min() >= 0.4 and step.max() <= 3.0
     speed = step * cfg.image_rate
     assert 5.0 < speed.mean() < 13.0  # m/s, a city car
+    assert np.median(speed) > 9.0  # slowing down only for the bends
     ix = np.clip(route.xy.astype(int), 0, city.size - 1)
     assert np.isin(city.kind[ix[:, 1], ix[:, 0]], [ROAD, MARKING]).mean() > 0.99
     # The test stretch drives streets the training part never drives: only at
@@ -99,6 +100,20 @@ def test_the_papers_drive_protocol_on_the_default_city(style):
     # Extra training poses stay away from every test pose.
     assert cKDTree(test).query(drive.extra.xy)[0].min() >= cfg.extra_min_distance
     assert len(drive.extra.t) == cfg.extra_poses
+
+
+def _assert_drivable(route, rate, seed):
+    """A car could drive it: no reversal, no turn over 25° in one image step
+    (slow right turns on the inner lane reach 21°), lateral acceleration
+    (speed × turn rate) under 0.5 g."""
+    move = np.diff(route.xy, axis=0)
+    length = np.linalg.norm(move, axis=1)
+    cos = (move[1:] * move[:-1]).sum(1) / (length[1:] * length[:-1])
+    assert cos.min() > np.cos(np.radians(25.0)), seed
+    turn = np.abs(np.diff(np.unwrap(route.yaw)))
+    speed = np.linalg.norm(move, axis=1) * rate
+    assert np.degrees(turn.max()) < 25.0, seed
+    assert (speed * turn * rate).max() < 0.5 * 9.81, seed
 
 
 @pytest.mark.parametrize("style", ["varied", "grid"])
@@ -112,6 +127,7 @@ def test_every_seed_yields_the_papers_drive(style):
         assert len(drive.extra.t) == cfg.extra_poses, seed
         step = np.linalg.norm(np.diff(drive.route.xy, axis=0), axis=1)
         assert step.max() <= 3.0, seed
+        _assert_drivable(drive.route, cfg.image_rate, seed)
         test = drive.route.xy[drive.split == "test"]
         train = drive.route.xy[drive.split == "train"]
         assert (cKDTree(train).query(test)[0] < 8.0).mean() < 0.15, seed
