@@ -206,6 +206,12 @@ class ImuConfig:
     # Re-anchor after this many fixes beyond the kernel's gate that agree with
     # each other (None: never; see cvgraph.graph.imu.ImuGraph).
     reanchor_steps: int | None = 25
+    # A chain that has agreed with reanchor_steps fixes re-anchors no further
+    # than this (m; None: any distance), so that a run of wrong fixes along
+    # another street cannot carry a sound chain away: accepted fixes drag a
+    # chain by about their gate (~20 m), synthcity's blocks are ≥ 55 m apart;
+    # set it below your city's smallest block (cvgraph.graph.imu_graph).
+    reanchor_max_m: float | None = 50.0
     # What a fix's kernel judges its disagreement by: "fix" (its covariance) or
     # "innovation" (its covariance plus the prediction's; ImuGraph).
     kernel_by: str = "fix"

@@ -16,6 +16,7 @@ from cvgraph_pf import (
     MixturePrior,
     PositionPrior,
 )
+from cvgraph_pf._validate import positive
 from cvgraph_pf.kernels import kernel_width
 
 from ..errors import CvgraphError
@@ -40,8 +41,14 @@ class ImuGraph:
     agree once carried to one time by the odometry (within ``agree_m``), the
     graph starts again at the latest fix, with the heading and speed of the
     last ten increments; ``reanchors`` counts it. ``lost_steps`` None turns
-    it off: on the repetitive city a run of wrong fixes along a parallel
-    street can pass the test too (README, "The raw-IMU graph").
+    it off. On the repetitive city a run of wrong fixes along another street
+    can pass the test too; so a chain that has taken ``lost_steps`` fixes
+    inside the gate since it (re)started re-anchors no further than
+    ``max_jump_m`` from its estimate (None: any distance): accepted fixes
+    drag a chain by tens of metres, not by blocks, while a chain that never
+    agreed with a fix (a wrong start) may jump anywhere. ``reanchor_jumps``
+    lists the distances of the re-anchors taken, ``refused_jumps`` of those
+    refused.
 
     ``kernel_by`` says what a fix's robust kernel measures its disagreement
     against: ``"fix"`` the fix's own covariance (as the velocity graph does),
@@ -68,6 +75,7 @@ class ImuGraph:
         agree_m: float = 20.0,
         kernel_by: str = "fix",
         window_steps: int | None = None,
+        max_jump_m: float | None = None,
     ) -> None:
         fix_like = not getattr(model, "needs_prediction", False) or isinstance(
             model, MixtureFix
@@ -84,6 +92,9 @@ class ImuGraph:
                 f"imu.kernel_by: '{kernel_by}' is not one of {', '.join(KERNEL_BY)}"
             )
         self.kernel_by, self.window_steps = kernel_by, window_steps
+        if max_jump_m is not None:
+            max_jump_m = positive(max_jump_m, "imu.reanchor_max_m")
+        self.max_jump_m = max_jump_m
         self._loc: ImuLocalizer | None = None
 
     def start(self, prior: Gaussian) -> Belief:
@@ -93,6 +104,9 @@ class ImuGraph:
         self._recent: list[np.ndarray] = []  # the latest motions' increments
         self._off: list[tuple[np.ndarray, np.ndarray]] = []  # (fix, odometry)
         self.reanchors = 0
+        self.reanchor_jumps: list[float] = []
+        self.refused_jumps: list[float] = []
+        self._agreed = 0  # fixes inside the gate since the chain (re)started
         return self._last
 
     def _begin(self, seg, mean, cov2, deltas, motion_cov) -> None:
@@ -130,9 +144,14 @@ class ImuGraph:
             candidates = _hypotheses(priors[0]) if priors else []
             if self._lost(candidates, predicted):
                 latest = candidates[0]
-                self.reanchors += 1
-                self._off = []
-                self._begin(seg, latest.mean, latest.cov, self._recent, motion.cov)
+                jump = float(np.linalg.norm(latest.mean - predicted.mean))
+                if self._may_jump(jump):
+                    self.reanchors += 1
+                    self.reanchor_jumps.append(jump)
+                    self._off, self._agreed = [], 0
+                    self._begin(seg, latest.mean, latest.cov, self._recent, motion.cov)
+                else:
+                    self.refused_jumps.append(jump)
         self._last = self._loc.step(
             seg.t1, seg.t, seg.acc, seg.gyro, priors=tuple(priors)
         )
@@ -154,6 +173,7 @@ class ImuGraph:
         )
         if not far:
             self._off = []
+            self._agreed += 1
             return False
         self._off = [*self._off[-(self.lost_steps - 1) :], (first.mean, self._odometry)]
         if len(self._off) < self.lost_steps:
@@ -163,6 +183,12 @@ class ImuGraph:
         here = np.array([f + (self._odometry - o) for f, o in self._off])
         near = np.linalg.norm(here - np.median(here, axis=0), axis=1) <= self.agree_m
         return bool(near.mean() >= 0.6)
+
+    def _may_jump(self, jump: float) -> bool:
+        """Whether a re-anchor ``jump`` m away is plausible: any distance for a
+        chain that has not yet agreed with ``lost_steps`` fixes."""
+        confirmed = self._agreed >= (self.lost_steps or 0)
+        return not confirmed or self.max_jump_m is None or jump <= self.max_jump_m
 
 
 def _hypotheses(prior: PositionPrior | MixturePrior) -> list[PositionPrior]:

@@ -89,6 +89,27 @@ def _straight_drive(est, evidence_at):
     return np.linalg.norm(np.array([b.mean for b in beliefs]) - truth, axis=1)
 
 
+def _east_drive(est, start_off, fix_at):
+    """12 s east at 10 m/s, noise-free IMU, through ``est`` started ``start_off``
+    m from the truth (σ 0.5 m), with a fix at ``fix_at(i, truth_i)`` per
+    image; the truth and the last belief."""
+    t_img = np.arange(61) * 0.2
+    truth = 10.0 * t_img[:, None] * [1.0, 0.0]
+    t_imu = np.arange(0.0, 12.0, 0.01)
+    acc = np.tile([0.0, 0.0, 9.81], (len(t_imu), 1))
+    gyro = np.zeros((len(t_imu), 3))
+    est.start(pf.Gaussian.isotropic(truth[0] + start_off, 0.5))
+    est.step(None, AtFix(fix_at(0, truth[0])))
+    for i in range(1, len(t_img)):
+        lo, hi = np.searchsorted(t_imu, [t_img[i - 1], t_img[i]])
+        seg = pf.ImuSegment(
+            t_img[i - 1], t_img[i], t_imu[lo:hi], acc[lo:hi], gyro[lo:hi]
+        )
+        motion = pf.ImuMotion.of(pf.Motion.isotropic(truth[i] - truth[i - 1], 0.1), seg)
+        belief = est.step(motion, AtFix(fix_at(i, truth[i])))
+    return truth, belief
+
+
 def test_the_imu_method_recovers_a_straight_noise_free_drive():
     model = pf.RobustFix(FixModel(correlation_steps=1.0, floor_sigma=1.0))
     est = ImuGraph(model, ImuNoise(gravity=9.81, gyro_bias_prior=1e-3))
@@ -110,29 +131,46 @@ def test_the_imu_method_needs_the_imu_and_a_fix_like_model():
 def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree(lost_steps):
     # Started 80 m off with a confident prior: every fix is far beyond the
     # kernel's reach, the stiff IMU chain would never come back by itself.
-    heading = 0.0
-    t_img = np.arange(61) * 0.2
-    truth = 10.0 * t_img[:, None] * [np.cos(heading), np.sin(heading)]
-    t_imu = np.arange(0.0, 12.0, 0.01)
-    acc = np.tile([0.0, 0.0, 9.81], (len(t_imu), 1))
-    gyro = np.zeros((len(t_imu), 3))
     model = pf.RobustFix(FixModel(correlation_steps=1.0))
     est = ImuGraph(model, ImuNoise(gravity=9.81), lost_steps=lost_steps)
-    est.start(pf.Gaussian.isotropic(truth[0] + [0.0, 80.0], 0.5))
-    est.step(None, AtFix(truth[0]))
-    for i in range(1, len(t_img)):
-        lo, hi = np.searchsorted(t_imu, [t_img[i - 1], t_img[i]])
-        seg = pf.ImuSegment(
-            t_img[i - 1], t_img[i], t_imu[lo:hi], acc[lo:hi], gyro[lo:hi]
-        )
-        motion = pf.ImuMotion.of(pf.Motion.isotropic(truth[i] - truth[i - 1], 0.1), seg)
-        belief = est.step(motion, AtFix(truth[i]))
+    truth, belief = _east_drive(est, [0.0, 80.0], lambda i, xy: xy)
     if lost_steps is None:  # no re-anchor: still far off
         assert est.reanchors == 0
         assert np.linalg.norm(belief.mean - truth[-1]) > 20.0
     else:
         assert est.reanchors == 1
         assert np.linalg.norm(belief.mean - truth[-1]) < 2.0
+
+
+@pytest.mark.parametrize("max_jump_m", [100.0, None])
+def test_a_sound_imu_chain_does_not_jump_to_a_far_run_of_wrong_fixes(max_jump_m):
+    # Right fixes for 6 s, then 6 s of fixes 300 m north that agree with each
+    # other (a parallel street of a repetitive city): a chain that agreed with
+    # 30 fixes is not carried away when the jump is bounded.
+    model = pf.RobustFix(FixModel(correlation_steps=1.0))
+    est = ImuGraph(model, ImuNoise(gravity=9.81), max_jump_m=max_jump_m)
+    truth, belief = _east_drive(
+        est, [0.0, 0.0], lambda i, xy: xy + np.array([0.0, 300.0]) if i > 30 else xy
+    )
+    off = np.linalg.norm(belief.mean - truth[-1])
+    if max_jump_m is None:
+        assert est.reanchors == 1 and off > 250.0
+        assert est.reanchor_jumps[0] == pytest.approx(300.0, abs=5.0)
+    else:
+        assert est.reanchors == 0 and off < 2.0
+        assert min(est.refused_jumps) == pytest.approx(300.0, abs=5.0)
+
+
+def test_a_chain_that_never_agreed_may_jump_any_distance():
+    # The 80 m wrong start of the re-anchor test, the jump bounded to 50 m:
+    # the chain never took a fix inside the gate, so it still re-anchors.
+    model = pf.RobustFix(FixModel(correlation_steps=1.0))
+    est = ImuGraph(model, ImuNoise(gravity=9.81), max_jump_m=50.0)
+    truth, belief = _east_drive(est, [0.0, 80.0], lambda i, xy: xy)
+    assert est.reanchors == 1 and est.reanchor_jumps[0] > 50.0
+    assert np.linalg.norm(belief.mean - truth[-1]) < 2.0
+    with pytest.raises(CvgraphError, match=r"imu\.reanchor_max_m"):
+        ImuGraph(model, max_jump_m=0.0)
 
 
 def test_an_innovation_kernel_widens_by_the_worst_directions_ratio():
