@@ -187,7 +187,7 @@ class ImuGraph:
     def _may_jump(self, jump: float) -> bool:
         """Whether a re-anchor ``jump`` m away is plausible: any distance for a
         chain that has not yet agreed with ``lost_steps`` fixes."""
-        confirmed = self._agreed >= (self.lost_steps or 0)
+        confirmed = self._agreed >= self.lost_steps  # only asked when set
         return not confirmed or self.max_jump_m is None or jump <= self.max_jump_m
 
 

@@ -111,7 +111,7 @@ def _assert_drivable(route, rate, seed):
     cos = (move[1:] * move[:-1]).sum(1) / (length[1:] * length[:-1])
     assert cos.min() > np.cos(np.radians(25.0)), seed
     turn = np.abs(np.diff(np.unwrap(route.yaw)))
-    speed = np.linalg.norm(move, axis=1) * rate
+    speed = length * rate
     assert np.degrees(turn.max()) < 25.0, seed
     assert (speed * turn * rate).max() < 0.5 * 9.81, seed
 
