@@ -74,16 +74,61 @@ def inflated(factor: float):
     return graph_method(lambda cfg: InflatedSite(pf.CAPF.from_config(cfg.capf), factor))
 
 
+class ShapedSite:
+    """CAPF whose Gaussian site is fitted on an ``n × n`` grid over ±``span``
+    σ of the prediction, widened so that no axis is narrower than ``floor_m``
+    (the site then reads the likelihood over at least that scale, whatever
+    the graph already believes), and put under the robust ``kernel``."""
+
+    needs_prediction = True
+
+    def __init__(self, capf, kernel, n: int, span: float, floor_m: float = 0.0):
+        self.capf, self.kernel, self.n, self.span = capf, kernel, n, span
+        self.floor_m = floor_m
+
+    def priors(self, evidence, aerial_map, predicted):
+        lam, vec = np.linalg.eigh(np.asarray(predicted.cov))
+        cov = (vec * np.maximum(lam, self.floor_m**2)) @ vec.T
+        site = pf.site_from_likelihood(
+            lambda pts: self.capf.log_likelihood(pts, evidence, aerial_map).log_w,
+            pf.Gaussian(predicted.mean, cov),
+            self.n,
+            self.span,
+        )
+        if site is None:
+            return pf.Priors((), None, "flat")
+        return pf.Priors((replace(site, kernel=self.kernel),))
+
+
+def shaped(spec: str):
+    """``kernel/n/span[/floor_m]``, e.g. ``gm/15/3`` or ``none/15/3/10``."""
+    kernel, n, span, *floor = spec.split("/")
+    kernel = None if kernel == "none" else kernel
+    floor_m = float(floor[0]) if floor else 0.0
+    return graph_method(
+        lambda cfg: ShapedSite(
+            pf.CAPF.from_config(cfg.capf), kernel, int(n), float(span), floor_m
+        )
+    )
+
+
 def main() -> None:
     ap = study_parser(__doc__)
     ap.add_argument("--inflate", default="", help="site covariance factors")
+    ap.add_argument(
+        "--shapes", default="", help="sites as kernel/n/span, e.g. gm/15/3,none/25/5"
+    )
     args = ap.parse_args()
     methods.register("pf:capf-site", site_filter)
     names = ["pf:capf", "pf:capf-site", "isam2:capf"]
     for f in filter(None, args.inflate.split(",")):
         methods.register(f"isam2:capf-x{f}", inflated(float(f)), timed=True)
         names.append(f"isam2:capf-x{f}")
-    error_table(names, args.regime, args.seeds, nees=bool(args.inflate))
+    for spec in filter(None, args.shapes.split(",")):
+        name = "isam2:capf-" + spec.replace("/", "_")
+        methods.register(name, shaped(spec), timed=True)
+        names.append(name)
+    error_table(names, args.regime, args.seeds, nees=bool(args.inflate or args.shapes))
 
 
 if __name__ == "__main__":

@@ -76,20 +76,31 @@ def report(rows: list[dict]) -> None:
             }
             causal = {
                 f"{e}:{m}": _err(r, f"{e}:{m}", "test")
-                for e in ("pf", "isam2", "fixed-lag")
+                for e in ("pf", "isam2", "fixed-lag", "imu")
                 for m in MODELS
+                if f"{e}:{m}/test" in r["cells"]
             }
             best = min(causal, key=causal.get)
             mh = {
                 e: _err(r, f"{e}:mh", "test") / _err(r, f"{e}:fix", "test")
-                for e in ("isam2", "smoother")
+                for e in ("isam2", "smoother", "imu")
             }
             graphs = [m for m in MODELS if f"isam2:{m}/test" in r["cells"]]
             cons = {
                 m: min(
                     r["cells"][f"{e}:{m}/{sp}"]["nees_within_95"]
-                    for e in ("isam2", "fixed-lag", "smoother")
+                    for e in ("isam2", "fixed-lag", "smoother", "imu")
                     for sp in ("complete", "test")
+                    if f"{e}:{m}/{sp}" in r["cells"]
+                )
+                for m in graphs
+            }
+            sigma3 = {
+                m: min(
+                    min(c["within_3sigma_x"], c["within_3sigma_y"])
+                    for e in ("isam2", "fixed-lag", "smoother", "imu")
+                    for sp in ("complete", "test")
+                    if (c := r["cells"].get(f"{e}:{m}/{sp}")) is not None
                 )
                 for m in graphs
             }
@@ -103,6 +114,8 @@ def report(rows: list[dict]) -> None:
                 + ", ".join(f"{e} {v:.2f}" for e, v in mh.items())
                 + "; worst graph NEES share "
                 + ", ".join(f"{m} {v:.2f}" for m, v in cons.items())
+                + "; worst graph ±3σ axis "
+                + ", ".join(f"{m} {v:.2f}" for m, v in sigma3.items())
             )
 
 

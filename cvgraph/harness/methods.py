@@ -6,6 +6,7 @@ User estimators can be added from Python (``register``) or from config
 from __future__ import annotations
 
 import importlib
+import re
 from collections.abc import Callable
 
 import numpy as np
@@ -43,10 +44,20 @@ ALIASES = {
 _LEGACY = {v: k for k, v in ALIASES.items()}
 
 
+def _check_name(name: str, where: str) -> None:
+    if not re.fullmatch(r"[A-Za-z0-9_.:+-]+", name):
+        raise CvgraphError(
+            f"{where}: method name '{name}' may hold only letters, digits and "
+            "_ . : + - (it becomes part of file names)"
+        )
+
+
 def register(name: str, factory: Factory, timed: bool = False) -> None:
     """Make ``name`` a method; ``factory(cfg, aerial_map, rng)`` -> an estimator
     (with ``timed``, ``factory(cfg, aerial_map, rng, step_s)``: it also needs
-    the drive's step interval in seconds)."""
+    the drive's step interval in seconds). The name becomes part of file
+    names, so it may hold letters, digits and ``_ . : + -`` only."""
+    _check_name(name, "methods.register")
     if timed:
         _REGISTRY[name] = factory
     else:
@@ -163,7 +174,10 @@ def spec(name: str, custom=()) -> str:
     """What a method name is: ``estimator:model``, ``dr``, or ``custom`` (one
     registered from Python or named in ``custom``, ``compare.custom``'s
     names); an unknown name is an error naming the known ones."""
-    if name in _REGISTRY or name in custom:
+    if name in _REGISTRY:
+        return "custom"
+    if name in custom:
+        _check_name(name, "compare.custom")
         return "custom"
     return canonical(name)
 

@@ -85,3 +85,11 @@ def test_the_factorial_table_has_estimators_as_rows_and_models_as_columns():
     # A sparse grid (today's default methods) prints no table.
     result["method_specs"] = {"dr": "dr", "capf": "pf:capf", "fg-isam2": "isam2:fix"}
     assert factorial_table(result) == []
+
+
+@pytest.mark.parametrize("bad", ["mine/2", "a b", "x\\y", ""])
+def test_a_method_name_that_cannot_be_a_file_name_is_refused(bad):
+    with pytest.raises(CvgraphError, match="methods.register: method name"):
+        methods.register(bad, lambda cfg, amap, rng: None)
+    with pytest.raises(CvgraphError, match="compare.custom: method name"):
+        methods.check([bad], custom={bad: "m:f"})
