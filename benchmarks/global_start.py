@@ -4,7 +4,7 @@ until it converged, whether it did within 100 steps, and its error after
 convergence against the known start's error over the same steps.
 
     CVGRAPH_DATA=… python benchmarks/global_start.py --seeds 0,1,2 \
-        [--regimes default,grid,hard] [--methods pf:fix,pf:mh,isam2:fix,isam2:mh]
+        [--regimes default,grid,hard] [--methods pf:fix,isam2:mh,imu:mh,imu:fix]
 """
 
 from __future__ import annotations
@@ -88,7 +88,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--regimes", default="default,hard")
-    ap.add_argument("--methods", default="pf:fix,pf:mh,isam2:fix,isam2:mh")
+    ap.add_argument("--methods", default="pf:fix,isam2:mh,imu:mh,imu:fix")
     ap.add_argument("--json", help="also write the rows to this file")
     args = ap.parse_args()
     names = args.methods.split(",")

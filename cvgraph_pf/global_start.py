@@ -9,7 +9,9 @@ cluster almost as well as one on a cluster) at the position
 the odometry puts it — so wrong hypotheses fall behind as evidence accumulates
 and one wrong fix cannot decide. When the best hypothesis leads every other
 one farther than ``separation`` m from it by ``margin`` nats, over at least
-``min_steps`` steps with evidence, the wrapped estimator starts there; until
+``min_steps`` steps with evidence, the wrapped estimator starts at that
+hypothesis' step-0 position and is replayed over the steps seen so far (so
+that it starts with their evidence, not one fix's ``start_sigma``); until
 then the belief is the hypotheses' weighted mean and spread.
 """
 
@@ -68,13 +70,14 @@ class GlobalStart:
         self.score = np.zeros(0)
         self.inner, self.converged_step, self.converged_metres = None, None, None
         self.beliefs: list[Belief] = []
-        self._evidence = None
+        self._seen: list[tuple[Motion | None, object]] = []  # for the replay
         return self._unknown()
 
     def step(self, motion: Motion | None, evidence: object) -> Belief:
         if self.inner is not None:  # started: the wrapped estimator alone
             belief = self.inner.step(motion, evidence)
         else:
+            self._seen.append((motion, evidence))
             if motion is not None:
                 self.t += 1
                 self.offset.append(self.offset[-1] + motion.delta)
@@ -86,10 +89,11 @@ class GlobalStart:
         return belief
 
     def track(self) -> list[Belief]:
-        """The beliefs before the start, then the wrapped estimator's track."""
+        """The wrapped estimator's track, which after the replay covers every
+        step (before the start: the search's beliefs, without it)."""
         if self.inner is None or not callable(getattr(self.inner, "track", None)):
             return list(self.beliefs)
-        return self.beliefs[: self.converged_step] + list(self.inner.track())
+        return list(self.inner.track())
 
     # --- the search -----------------------------------------------------------
     def _term(self, mix: MixturePrior, at: int, starts, born) -> np.ndarray:
@@ -106,7 +110,6 @@ class GlobalStart:
 
     def _search(self, evidence: object) -> Belief:
         ev = as_evidence(self.aerial_map, evidence)
-        self._evidence = evidence
         if ev is not None and ev.valid:
             mix, _, _ = self.model.mixture(ev, self.aerial_map)
             if mix is not None:
@@ -159,8 +162,12 @@ class GlobalStart:
 
     def _begin(self) -> Belief:
         best = int(np.argmax(self.score))
-        here = self.starts[best] + self.offset[self.t]
         self.inner = self.make()
         self.converged_step, self.converged_metres = self.t, self.metres[self.t]
-        self.inner.start(Gaussian.isotropic(here, self.start_sigma))
-        return self.inner.step(None, self._evidence)
+        self.inner.start(Gaussian.isotropic(self.starts[best], self.start_sigma))
+        (_, first), *rest = self._seen
+        belief = self.inner.step(None, first)
+        for motion, evidence in rest:
+            belief = self.inner.step(motion, evidence)
+        self._seen = []
+        return belief

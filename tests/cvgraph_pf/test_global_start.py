@@ -36,15 +36,16 @@ class Clusters:
 
 
 class Recorder:
-    """A stand-in estimator that records how it was started."""
+    """A stand-in estimator that records how it was started and stepped."""
 
     def start(self, prior):
-        self.prior = prior
+        self.prior, self.seen = prior, []
         return None
 
     def step(self, motion, evidence):
         from cvgraph_pf import Belief
 
+        self.seen.append((motion, evidence))
         return Belief(np.asarray(self.prior.mean), np.asarray(self.prior.cov))
 
 
@@ -57,11 +58,14 @@ def _drive(start, evidence_at):
     inner = Recorder()
     gs = GlobalStart(lambda: inner, AMAP, MODEL, min_steps=5, margin=20.0)
     gs.start(Gaussian.isotropic([0.0, 0.0], 1.0))
-    gs.step(None, evidence_at(0, truth[0]))
+    given = [(None, evidence_at(0, truth[0]))]
+    gs.step(*given[0])
     for t in range(1, len(truth)):
-        gs.step(
-            Motion.isotropic(truth[t] - truth[t - 1], 0.1), evidence_at(t, truth[t])
+        given.append(
+            (Motion.isotropic(truth[t] - truth[t - 1], 0.1), evidence_at(t, truth[t]))
         )
+        gs.step(*given[-1])
+    gs.given = given
     return gs, inner, truth
 
 
@@ -77,7 +81,12 @@ def test_wrong_first_fixes_do_not_decide_and_the_right_start_wins():
     gs, inner, truth = _drive("global", evidence_at)
     assert gs.converged_step is not None and 5 <= gs.converged_step < 15
     step = gs.converged_step
-    assert np.linalg.norm(inner.prior.mean - truth[step]) < 3.0
+    # Started where the winning hypothesis puts step 0, then replayed over
+    # every step seen: the same motions and evidence, in order, none twice.
+    assert np.linalg.norm(inner.prior.mean - truth[0]) < 3.0
+    assert len(inner.seen) == len(truth)
+    for (m, e), (gm, ge) in zip(inner.seen, gs.given, strict=True):
+        assert m is gm and e is ge
     assert gs.converged_metres == np.sum(
         np.linalg.norm(np.diff(truth[: step + 1], axis=0), axis=1)
     )
