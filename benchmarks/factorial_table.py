@@ -25,6 +25,7 @@ from cvgraph.harness.compare import run_comparison
 from cvgraph.harness.methods import ESTIMATORS, MODELS, factorial
 
 KEYS = ("mean_error", "nees_within_95", "within_3sigma_x", "within_3sigma_y", "step_ms")
+GRAPHS = ("isam2", "fixed-lag", "smoother", "imu")  # the graph estimators
 
 
 def one(regime: str, seed: int) -> dict:
@@ -50,6 +51,25 @@ def one(regime: str, seed: int) -> dict:
 def _err(row: dict, method: str, split: str) -> float:
     cell = row["cells"].get(f"{method}/{split}")
     return float("nan") if cell is None else cell["mean_error"]
+
+
+def _nees(cell: dict) -> float:
+    return cell["nees_within_95"]
+
+
+def _worse_axis(cell: dict) -> float:
+    return min(cell["within_3sigma_x"], cell["within_3sigma_y"])
+
+
+def _worst_graph(row: dict, model: str, measure) -> float:
+    """The least ``measure`` of ``model`` over the graph estimators that ran
+    it, both drives."""
+    return min(
+        measure(c)
+        for e in GRAPHS
+        for sp in ("complete", "test")
+        if (c := row["cells"].get(f"{e}:{model}/{sp}")) is not None
+    )
 
 
 def report(rows: list[dict]) -> None:
@@ -86,24 +106,8 @@ def report(rows: list[dict]) -> None:
                 for e in ("isam2", "smoother", "imu")
             }
             graphs = [m for m in MODELS if f"isam2:{m}/test" in r["cells"]]
-            cons = {
-                m: min(
-                    r["cells"][f"{e}:{m}/{sp}"]["nees_within_95"]
-                    for e in ("isam2", "fixed-lag", "smoother", "imu")
-                    for sp in ("complete", "test")
-                    if f"{e}:{m}/{sp}" in r["cells"]
-                )
-                for m in graphs
-            }
-            sigma3 = {
-                m: min(
-                    min(c["within_3sigma_x"], c["within_3sigma_y"])
-                    for e in ("isam2", "fixed-lag", "smoother", "imu")
-                    for sp in ("complete", "test")
-                    if (c := r["cells"].get(f"{e}:{m}/{sp}")) is not None
-                )
-                for m in graphs
-            }
+            cons = {m: _worst_graph(r, m, _nees) for m in graphs}
+            sigma3 = {m: _worst_graph(r, m, _worse_axis) for m in graphs}
             print(
                 f"seed {r['seed']}: isam2÷pf same model "
                 + ", ".join(f"{m} {v:.2f}" for m, v in same.items())
