@@ -89,7 +89,7 @@ def test_the_factorial_table_has_estimators_as_rows_and_models_as_columns():
 
 @pytest.mark.parametrize("bad", ["mine/2", "a b", "x\\y", ""])
 def test_a_method_name_that_cannot_be_a_file_name_is_refused(bad):
-    with pytest.raises(CvgraphError, match="methods.register: method name"):
+    with pytest.raises(CvgraphError, match=r"methods\.register: method name"):
         methods.register(bad, lambda cfg, amap, rng: None)
-    with pytest.raises(CvgraphError, match="compare.custom: method name"):
+    with pytest.raises(CvgraphError, match=r"compare\.custom: method name"):
         methods.check([bad], custom={bad: "m:f"})
