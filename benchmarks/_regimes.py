@@ -44,6 +44,26 @@ def graph_method(
     return build
 
 
+def variant_study(
+    doc: str, prefix: str, factory: Callable, variants: str, baselines: list[str]
+) -> None:
+    """A study's command line: ``--variants`` (comma list of specs, each
+    registered as ``prefix`` + its spec with ``/`` as ``-`` from
+    ``factory(spec)``), ``--nees``, ``--seeds`` and ``--regime`` (development
+    seed 7 of the hard city by default), and their error table beside
+    ``baselines``."""
+    ap = study_parser(doc, "7", "hard")
+    ap.add_argument("--variants", default=variants)
+    ap.add_argument("--nees", action="store_true", help="also NEES and ±3σ shares")
+    args = ap.parse_args()
+    names = list(baselines)
+    for v in args.variants.split(","):
+        name = prefix + v.replace("/", "-")
+        methods.register(name, factory(v), timed=True)
+        names.append(name)
+    error_table(names, args.regime, args.seeds, nees=args.nees)
+
+
 def imu_method(model: str = "fix", **imu_fields):
     """A method factory: ``imu:model`` with ``imu_fields`` set in the config's
     ``imu`` section (register it with ``timed=True``)."""

@@ -13,10 +13,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from _regimes import error_table, graph_method, study_parser
+from _regimes import graph_method, variant_study
 
 import cvgraph_pf as pf
-from cvgraph.harness import methods
 
 
 @dataclass
@@ -57,16 +56,9 @@ def factory(spec: str):
 
 
 def main() -> None:
-    ap = study_parser(__doc__, "7", "hard")
-    ap.add_argument("--variants", default="20/20/3/3,50/10/8/3")
-    ap.add_argument("--nees", action="store_true", help="also NEES and ±3σ shares")
-    args = ap.parse_args()
-    names = ["isam2:fix", "isam2:mh"]
-    for v in args.variants.split(","):
-        name = "isam2:mh-" + v.replace("/", "-")
-        methods.register(name, factory(v), timed=True)
-        names.append(name)
-    error_table(names, args.regime, args.seeds, nees=args.nees)
+    variant_study(
+        __doc__, "isam2:mh-", factory, "20/20/3/3,50/10/8/3", ["isam2:fix", "isam2:mh"]
+    )
 
 
 if __name__ == "__main__":
