@@ -14,6 +14,10 @@ class Estimator(Protocol):
     ``evidence`` is a query descriptor, an ``Evidence`` object, or None for a
     step without a cross-view query; ``motion`` is None for a step without
     odometry (the first image of a drive, for instance).
+
+    An estimator whose answer comes only at the end (a batch smoother) also
+    has ``track()``, every step's belief, and ``answers_at_end`` True, so
+    that a harness scores ``track()`` rather than the per-step placeholders.
     """
 
     def start(self, prior: Gaussian) -> Belief: ...

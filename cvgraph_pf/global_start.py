@@ -88,6 +88,11 @@ class GlobalStart:
         self.beliefs.append(belief)
         return belief
 
+    @property
+    def answers_at_end(self) -> bool:
+        """Whether the wrapped estimator (once started) answers by ``track()``."""
+        return bool(getattr(self.inner, "answers_at_end", False))
+
     def track(self) -> list[Belief]:
         """The wrapped estimator's track, which after the replay covers every
         step (before the start: the search's beliefs, without it)."""

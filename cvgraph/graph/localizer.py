@@ -96,6 +96,12 @@ class FactorGraphLocalizer:
             model = RobustFix.from_config(graph, ppf)
         return cls(mode, model, dt=dt, aerial_map=aerial_map, **own)
 
+    @property
+    def answers_at_end(self) -> bool:
+        """True for the batch smoother, whose per-step beliefs are dead
+        reckoning (or the online estimates) and whose answer is ``track()``."""
+        return self.mode == "smoother"
+
     # --- contract -------------------------------------------------------------
     def start(self, prior: Gaussian) -> Belief:
         """Anchor the first node at ``prior``."""

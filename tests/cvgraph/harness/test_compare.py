@@ -14,6 +14,7 @@ from cvgraph.data import load_dataset
 from cvgraph.data.synthcity.make import ensure_synthcity
 from cvgraph.descriptors.store import Descriptors
 from cvgraph.errors import CvgraphError
+from cvgraph.graph import FactorGraphLocalizer
 from cvgraph.harness import compare as compare_mod
 from cvgraph.harness import methods
 from cvgraph.harness.files import read_errors_csv, read_tum
@@ -288,3 +289,24 @@ def test_descriptors_from_a_file_need_no_images(tmp_path, monkeypatch, capsys):
     assert main([*common, "--out", str(tmp_path / "b")]) == 2
     assert "image file not found" in capsys.readouterr().err
     assert not (tmp_path / "b").exists()
+
+
+def test_a_custom_smoother_is_scored_on_its_track(city, monkeypatch, capsys):
+    """A smoother registered from Python answers by ``track()`` at the end
+    (``answers_at_end``), not by its per-step dead reckoning: it scores
+    exactly what the built-in ``smoother:fix`` scores."""
+
+    def build(cfg, amap, rng, step_s):
+        return FactorGraphLocalizer.from_config(cfg.graph, "smoother", step_s, cfg.ppf)
+
+    methods.register("my-smoother", build, timed=True)
+    _, out = _compare(
+        city, monkeypatch, capsys, "--methods", "dr,smoother:fix,my-smoother"
+    )
+    blocks = read_errors_csv(out / "errors.csv")
+    for (split, method, run), blk in blocks.items():
+        if method == "my-smoother":
+            ours, theirs = blk, blocks[(split, "smoother:fix", run)]
+            np.testing.assert_allclose(ours["ex"], theirs["ex"], atol=1e-9)
+            dr = blocks[(split, "dr", run)]
+            assert not np.allclose(ours["ex"], dr["ex"])
