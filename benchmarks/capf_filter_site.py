@@ -7,7 +7,7 @@ likelihood × the graph's Gaussian prediction instead, so it cannot know a
 prediction that is not one Gaussian; the filter's cloud can.
 
     CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/capf_filter_site.py \\
-        --regime hard --seeds 7 --variants isam2/1,isam2/1.5,isam2/1/strict,smoother/1
+        --regime hard --seeds 7 --variants isam2/1,isam2/1.5,isam2/1/1,smoother/1
 
 Measured (repetitive city, development seed 7, 5 runs; mean error m and
 NEES ≤ 5.99 share, complete / test): pf:capf 6.42 / 8.29 (0.96 / 0.91),
@@ -24,6 +24,8 @@ posterior never exposes and a smoother sums over the drive. Not adopted.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 import numpy as np
 from _regimes import error_table, study_parser
@@ -73,8 +75,10 @@ class FilterSite:
         return pf.Priors((site,), after.fix)
 
 
-def factory(mode: str, inflate: float = 1.0, strict: bool = False):
+def factory(mode: str, inflate: float = 1.0, strict: bool = False, particles: int = 0):
     def build(cfg, amap, rng, step_s):
+        if particles:
+            cfg = replace(cfg, filter=replace(cfg.filter, n_particles=particles))
         filt = methods.build("pf:capf", cfg, amap, rng, step_s)
         model = FilterSite(filt, cfg.ppf.bandwidth, inflate, strict)
         return TellingLocalizer.from_config(
@@ -89,16 +93,18 @@ def main() -> None:
     ap.add_argument(
         "--variants",
         default="isam2/1",
-        help="mode/inflation[/strict]: strict drops a step whose filter "
-        "posterior is not narrower than its prediction in every direction",
+        help="mode/inflation[/strict[/particles]]: strict (1) drops a step whose "
+        "filter posterior is not narrower than its prediction in every "
+        "direction; particles: the side filter's count (0: the config's)",
     )
     ap.add_argument("--baselines", default="pf:capf,isam2:capf")
     args = ap.parse_args()
     names = [n for n in args.baselines.split(",") if n]
     for v in args.variants.split(","):
-        mode, inflate, *strict = v.split("/")
-        name = f"{mode}:capf-pfsite-x{inflate}{'-strict' if strict else ''}"
-        methods.register(name, factory(mode, float(inflate), bool(strict)), timed=True)
+        mode, inflate, strict, particles = [*v.split("/"), "0", "0"][:4]
+        name = f"{mode}:capf-pfsite-{v.partition('/')[2].replace('/', '-')}"
+        build = factory(mode, float(inflate), strict == "1", int(particles))
+        methods.register(name, build, timed=True)
         names.append(name)
     error_table(names, args.regime, args.seeds, nees=True)
 
