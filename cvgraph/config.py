@@ -147,8 +147,7 @@ class EvidenceConfig:
     # flat-l2 | flat-ip (exact) | hnsw | ivf | ivf-sq8 | hnsw-sq8 (approximate)
     index: str = "flat-l2"
     # What a split is localised against: split (its own aerial images, the
-    # paper's protocol) | drive (every drive image) | drive+extra | all (every
-    # aerial image of the variant: a region's map, paired with a pose or not)
+    # paper's protocol) | drive (all drive images) | drive+extra | all (a map)
     database: str = "split"
     k_max: int = 50  # top-k searched once per query for the whole drive
 
@@ -173,6 +172,10 @@ class GraphConfig:
     # which hypothesis a position takes: the one of least cost under the
     # kernel (kernel) or under the plain Gaussian (gaussian; see MixturePrior)
     choose_by: str = "gaussian"
+    # capf in a graph: a beside-running filter's per-step site (filter, with
+    # capf_particles, None: filter.n_particles) or the grid site (README)
+    capf_site: str = "filter"
+    capf_particles: int | None = None
     lag_s: float = 20.0  # fixed-lag window
     # iSAM2: start afresh from the newest node's marginal every so many steps
     # (GTSAM's update grows with the nodes held, see README); auto: hold the
@@ -206,18 +209,15 @@ class ImuConfig:
     # Re-anchor after this many fixes beyond the kernel's gate that agree with
     # each other (None: never; see cvgraph.graph.imu.ImuGraph).
     reanchor_steps: int | None = 25
-    # A chain that has agreed with reanchor_steps fixes re-anchors no further
-    # than this (m; None: any distance), so that a run of wrong fixes along
-    # another street cannot carry a sound chain away: accepted fixes drag a
-    # chain by about their gate (~20 m), synthcity's blocks are ≥ 55 m apart;
-    # set it below your city's smallest block (cvgraph.graph.imu_graph).
+    # A chain that agreed with reanchor_steps fixes re-anchors no further than
+    # this (m; None: any), lest wrong fixes along another street carry it off:
+    # set it below your city's smallest block (synthcity's ≥ 55 m; imu_graph).
     reanchor_max_m: float | None = 50.0
     # What a fix's kernel judges its disagreement by: "fix" (its covariance) or
     # "innovation" (its covariance plus the prediction's; ImuGraph).
     kernel_by: str = "fix"
     # Restart iSAM2 every this many keys from the newest key's joint marginal
-    # (None: hold the whole drive, whose step cost and relinearisation spikes
-    # grow with it; see cvgraph.graph.imu.ImuLocalizer).
+    # (None: hold the whole drive, its step cost growing; imu.ImuLocalizer).
     window_steps: int | None = 50
 
 
@@ -319,6 +319,7 @@ _CHOICES = {
     "evidence.database": ("split", "drive", "drive+extra", "all"),
     "graph.kernel": ("gm", "cauchy", "dcs", "huber", "none"),
     "graph.choose_by": ("gaussian", "kernel"),
+    "graph.capf_site": ("filter", "grid"),
 }
 
 

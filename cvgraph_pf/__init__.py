@@ -9,6 +9,7 @@ from .contract import Estimator
 from .errors import CvgraphError
 from .evidence import DescriptorEvidence, Evidence
 from .filter import ParticleFilter, prior_from_query
+from .filter_site import FilterSite
 from .fix_models import MixtureFix, RobustFix
 from .fixes import (
     DEFAULT_BANDWIDTH,
@@ -41,6 +42,7 @@ __all__ = [
     "DescriptorEvidence",
     "Estimator",
     "Evidence",
+    "FilterSite",
     "Fix",
     "FixModel",
     "Gaussian",

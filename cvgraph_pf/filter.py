@@ -263,11 +263,16 @@ class ParticleFilter:
         if motion is not None:
             self.predict(motion)
         self.update(q)
+        self.resample_if_due()
+        return self.estimate()
+
+    def resample_if_due(self) -> None:
+        """Resample every step, or with ``resample_below_ess`` only when the
+        effective sample size has fallen below that share of M."""
         if self.resample_below_ess is None or (
             self._ess < self.resample_below_ess * self.n_particles
         ):
             self.resample()
-        return self.estimate()
 
     # --- bookkeeping -----------------------------------------------------------
     def _current_ess(self) -> float:

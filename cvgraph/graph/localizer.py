@@ -44,7 +44,9 @@ class FactorGraphLocalizer:
     adds (default: ``RobustFix``, the mean-shift fix under Geman–McClure); a
     model that needs the aerial map (compare-all) is given ``aerial_map``.
     Every model is handed the step's prediction (the last solved belief plus
-    the odometry); the smoother, which solves only at the end, keeps an iSAM2
+    the odometry); a model that keeps state along the drive (``FilterSite``)
+    is also told each start (``started(prior)``) and each step's odometry
+    (``moved(motion)``); the smoother, which solves only at the end, keeps an iSAM2
     beside it for a model that needs one (``needs_prediction``).
     """
 
@@ -133,6 +135,8 @@ class FactorGraphLocalizer:
         elif self.mode == "fixed_lag":
             self._solver = gtsam.IncrementalFixedLagSmoother(self.lag_s)
         self._started = True
+        if callable(getattr(self.model, "started", None)):
+            self.model.started(prior)
         return self._solve(None)
 
     def step(self, motion: Motion | None, evidence: Evidence | None) -> Belief:
@@ -145,6 +149,8 @@ class FactorGraphLocalizer:
                     f"step: expected a Motion, got {type(motion).__name__}"
                 )
             self.t += 1
+            if callable(getattr(self.model, "moved", None)):
+                self.model.moved(motion)
             key, prev = X(self.t), X(self.t - 1)
             guess = self._belief_mean + motion.delta
             factors, value, yaw = self._nodes.odometry(

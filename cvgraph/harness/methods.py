@@ -8,6 +8,7 @@ from __future__ import annotations
 import importlib
 import re
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 
@@ -141,9 +142,22 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
             window_steps=cfg.imu.window_steps,
             max_jump_m=cfg.imu.reanchor_max_m,
         )
+    if model_name == "capf" and cfg.graph.capf_site == "filter":
+        model = capf_filter_site(cfg, amap, model, rng)
     return FactorGraphLocalizer.from_config(
         cfg.graph, GRAPH_MODES[estimator], step_s, cfg.ppf, model, amap
     )
+
+
+def capf_filter_site(cfg, amap, capf, rng) -> pf.FilterSite:
+    """The graph's compare-all prior: a particle filter with ``capf`` beside
+    it (``graph.capf_particles`` particles, by default the filter's)."""
+    conf, n = cfg.filter, cfg.graph.capf_particles
+    if n is not None:
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise CvgraphError(f"graph.capf_particles: {n!r} is not an integer ≥ 1")
+        conf = replace(conf, n_particles=n)
+    return pf.FilterSite(pf.ParticleFilter.from_config(conf, amap, capf, rng))
 
 
 def _load_custom(name: str, cfg) -> bool:

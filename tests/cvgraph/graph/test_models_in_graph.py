@@ -46,6 +46,58 @@ def test_the_paper_gaussian_in_the_graph_is_a_kalman_update():
     np.testing.assert_allclose(b.cov, np.eye(2) * 12.0 / 7.0, atol=1e-9)
 
 
+class FilterFix(OneFix):
+    """``OneFix`` as a whole ``Evidence`` (a filter checks the protocol); the
+    paper's Gaussian asks only for its fixes."""
+
+    def distances(self, indices):
+        raise AssertionError("not asked")
+
+    def top_k(self, k):
+        raise AssertionError("not asked")
+
+
+def _filter_site(n=20_000):
+    """A FilterSite whose filter weighs by the paper's Gaussian (Σo = 3 I)."""
+    amap = pf.AerialMap([[0.0, 0.0], [5.0, 0.0]], np.eye(2))
+    filt = pf.ParticleFilter(amap, pf.PPF(sigma_o=3.0), n_particles=n, rng=0)
+    return pf.FilterSite(filt)
+
+
+def test_the_filter_site_is_what_the_filter_gained():
+    # The filter's prediction N(0, 4 I) times a fix at (3, 0) of Σo = 3 I gives
+    # N(12/7, 12/7 I); divided by the prediction, the site is the fix itself
+    # (tolerances: 20 000 particles' moments).
+    model = _filter_site()
+    prior = pf.Gaussian.isotropic([0.0, 0.0], 2.0)
+    model.started(prior)
+    (site,) = model.priors(FilterFix([3.0, 0.0]), None, prior).priors
+    np.testing.assert_allclose(site.mean, [3.0, 0.0], atol=0.2)
+    np.testing.assert_allclose(site.cov, 3.0 * np.eye(2), rtol=0.1, atol=0.3)
+
+
+@pytest.mark.parametrize("mode", ["isam2", "smoother"])
+def test_the_graph_on_filter_sites_is_the_kalman_filter(mode):
+    # Two steps of a linear Gaussian problem: the graph, told the start and the
+    # odometry, ends where the Kalman filter does (tolerances: particles).
+    loc = FactorGraphLocalizer(mode, _filter_site())
+    loc.start(pf.Gaussian.isotropic([0.0, 0.0], 2.0))
+    loc.step(None, FilterFix([3.0, 0.0]))
+    b = loc.step(pf.Motion.isotropic([5.0, 0.0], 0.5), FilterFix([8.0, 0.0]))
+    mean, var = 12.0 / 7.0 + 5.0, 12.0 / 7.0 + 0.25  # predicted
+    gain = var / (var + 3.0)
+    want_mean, want_var = mean + gain * (8.0 - mean), (1 - gain) * var
+    # The filter beside the graph was moved by the odometry too.
+    np.testing.assert_allclose(
+        loc.model.filt.estimate().mean, [want_mean, 0], atol=0.15
+    )
+    if mode == "smoother":
+        assert loc.answers_at_end
+        b = loc.track()[-1]
+    np.testing.assert_allclose(b.mean, [want_mean, 0.0], atol=0.15)
+    np.testing.assert_allclose(b.cov, want_var * np.eye(2), rtol=0.1, atol=0.1)
+
+
 def test_the_robust_fix_scores_a_position_alike_in_filter_and_graph():
     model = pf.RobustFix(FixModel(correlation_steps=2.0), "gm")
     evidence = OneFix([5.0, -3.0])

@@ -46,8 +46,30 @@ def test_methods_are_built_from_their_two_halves():
     )
     graph = methods.build("fixed-lag:capf", cfg, amap, rng, 0.2)
     assert isinstance(graph, FactorGraphLocalizer) and graph.mode == "fixed_lag"
-    assert graph.model.max_reach == 30.0 and graph.aerial_map is amap
+    # The graph's compare-all prior: a filter with the CAPF model beside it.
+    assert isinstance(graph.model, pf.FilterSite) and graph.aerial_map is amap
+    side = graph.model.filt
+    assert side.likelihood.max_reach == 30.0 and side.n_particles == 200
     assert methods.smoothed("smoother:ppf") and not methods.smoothed("isam2:ppf")
+
+
+def test_the_graphs_compare_all_prior_is_chosen_by_config():
+    amap = pf.AerialMap([[0.0, 0.0], [5.0, 0.0]], np.eye(2))
+    rng = np.random.default_rng(0)
+    grid = load_config(None, ["graph.capf_site=grid"])
+    model = methods.build("isam2:capf", grid, amap, rng, 0.2).model
+    assert isinstance(model, pf.CAPF)
+    many = load_config(None, ["graph.capf_particles=1000"])
+    assert (
+        methods.build("smoother:capf", many, amap, rng, 0.2).model.filt.n_particles
+        == 1000
+    )
+    with pytest.raises(CvgraphError, match=r"graph\.capf_site"):
+        load_config(None, ["graph.capf_site=mixture"])
+    with pytest.raises(CvgraphError, match=r"graph\.capf_particles"):
+        methods.build(
+            "isam2:capf", load_config(None, ["graph.capf_particles=0"]), amap, rng, 0.2
+        )
 
 
 def test_the_imu_graph_takes_fix_like_models_only():
