@@ -24,12 +24,12 @@ import numpy as np
 from _regimes import graph_method, variant_study
 
 import cvgraph_pf as pf
-from cvgraph.graph import FactorGraphLocalizer
 
 
 class PersistentMixtureFix(pf.MixtureFix):
     """``MixtureFix`` whose hypotheses after the largest must have recurred
-    (see the module's docstring); ``moved`` tells it each step's odometry."""
+    (see the module's docstring); the graph tells it each start and each
+    step's odometry (``started``, ``moved``)."""
 
     def __init__(self, base: pf.MixtureFix, steps: int, need: int, radius: float):
         super().__init__(
@@ -87,20 +87,6 @@ class PersistentMixtureFix(pf.MixtureFix):
         return mix, fix, None
 
 
-class TellingLocalizer(FactorGraphLocalizer):
-    """The graph, telling its model each start and each step's odometry
-    (``model.started(prior)``, ``model.moved(motion)``)."""
-
-    def start(self, prior):
-        self.model.started(prior)
-        return super().start(prior)
-
-    def step(self, motion, evidence):
-        if motion is not None:
-            self.model.moved(motion)
-        return super().step(motion, evidence)
-
-
 def factory(spec: str):
     steps, need, radius = spec.split("/")
 
@@ -108,7 +94,7 @@ def factory(spec: str):
         base = pf.MixtureFix.from_config(cfg.graph, cfg.ppf)
         return PersistentMixtureFix(base, int(steps), int(need), float(radius))
 
-    return graph_method(model_of, localizer=TellingLocalizer)
+    return graph_method(model_of)
 
 
 def main() -> None:
