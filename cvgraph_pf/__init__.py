@@ -21,7 +21,13 @@ from .fixes import (
 )
 from .kernels import KERNEL_WIDTHS, KERNELS, robust_loss
 from .likelihoods import CAPF, PPF, Likelihood, MeasurementModel, Update
-from .priors import MixturePrior, PositionPrior, Priors, site_from_likelihood
+from .priors import (
+    InformationSite,
+    MixturePrior,
+    PositionPrior,
+    Priors,
+    site_from_likelihood,
+)
 from .resampling import RESAMPLERS, ess, get_resampler
 from .state import Belief, Gaussian, ImuMotion, ImuSegment, Motion
 
@@ -48,6 +54,7 @@ __all__ = [
     "Gaussian",
     "ImuMotion",
     "ImuSegment",
+    "InformationSite",
     "Likelihood",
     "MeasurementModel",
     "MixtureFix",

@@ -123,7 +123,7 @@ class Priors:
     """A model's answer to a factor graph for one step: its ``priors`` (empty
     when the evidence says nothing, with ``reason``), and the fix used."""
 
-    priors: tuple[PositionPrior | MixturePrior, ...] = ()
+    priors: tuple[PositionPrior | MixturePrior | InformationSite, ...] = ()
     fix: Fix | None = None
     reason: str | None = None
 
@@ -185,6 +185,60 @@ def site_from_likelihood(
     return divide_gaussians(mu1, cov1, mu0, cov0, min_gain)
 
 
+@dataclass(frozen=True, eq=False)
+class InformationSite:
+    """A Gaussian factor ``exp(−½ xᵀ info x + vectorᵀ x − ½ constant)`` on a
+    position, in information form: ``info (2, 2)`` symmetric and possibly
+    indefinite (a site that widens the belief in a direction where the
+    evidence spread it), ``vector (2,)``. Exact where a position prior would
+    have to be clipped. ``between`` sets ``constant`` so that the site's cost
+    plus its prediction's is zero at its minimum, which keeps a graph's total
+    cost non-negative (a least-squares solver stops at a cost ≤ 0)."""
+
+    info: np.ndarray
+    vector: np.ndarray
+    constant: float = 0.0
+
+    @classmethod
+    def between(
+        cls, posterior: Gaussian, prediction: Gaussian
+    ) -> InformationSite | None:
+        """The site that turns ``prediction`` into ``posterior`` (None when
+        either covariance is not positive definite)."""
+        infos = []
+        for g in (posterior, prediction):
+            cov = np.asarray(g.cov, float)
+            if not np.isfinite(cov).all() or np.linalg.eigvalsh(cov)[0] <= 0:
+                return None
+            infos.append(np.linalg.inv(cov))
+        info1, info0 = infos
+        mu1, mu0 = np.asarray(posterior.mean), np.asarray(prediction.mean)
+        # ½(x−μ₁)ᵀ info₁ (x−μ₁) − ½(x−μ₀)ᵀ info₀ (x−μ₀), expanded
+        return cls(
+            0.5 * ((info1 - info0) + (info1 - info0).T),
+            info1 @ mu1 - info0 @ mu0,
+            float(mu1 @ info1 @ mu1 - mu0 @ info0 @ mu0),
+        )
+
+    def as_position_prior(
+        self, prediction: Gaussian, min_gain: float = 1e-3
+    ) -> PositionPrior | None:
+        """The site as a Gaussian measurement, for a graph that takes only
+        those: a direction that gains less than ``min_gain`` of
+        ``prediction``'s largest information gets that floor and no pull;
+        None when none gains."""
+        mu0 = np.asarray(prediction.mean, float)
+        floor = min_gain * np.linalg.eigvalsh(np.linalg.inv(prediction.cov))[-1]
+        lam, vec = np.linalg.eigh(self.info)
+        kept = lam > floor
+        if not kept.any():
+            return None
+        lam = np.where(kept, lam, floor)
+        pull = vec.T @ (self.vector - self.info @ mu0)  # = vecᵀ info₁ (μ₁ − μ₀)
+        offset = vec @ np.where(kept, pull / lam, 0.0)
+        return PositionPrior(mu0 + offset, (vec / lam) @ vec.T)
+
+
 def divide_gaussians(
     mu1: np.ndarray,
     cov1: np.ndarray,
@@ -193,16 +247,8 @@ def divide_gaussians(
     min_gain: float = 1e-3,
 ) -> PositionPrior | None:
     """The Gaussian site ``N(mu1, cov1) / N(mu0, cov0)``: what a measurement
-    must have been to turn the prediction ``(mu0, cov0)`` into ``(mu1, cov1)``.
-    A direction that gains less than ``min_gain`` of the prediction's largest
-    information gets that floor and no pull; None when none gains."""
-    info0, info1 = np.linalg.inv(cov0), np.linalg.inv(cov1)
-    lam, vec = np.linalg.eigh(info1 - info0)
-    floor = min_gain * np.linalg.eigvalsh(info0)[-1]
-    kept = lam > floor
-    if not kept.any():
-        return None
-    lam = np.where(kept, lam, floor)
-    pull = vec.T @ (info1 @ (mu1 - mu0))  # site info × (site mean − μ0)
-    offset = vec @ np.where(kept, pull / lam, 0.0)
-    return PositionPrior(mu0 + offset, (vec / lam) @ vec.T)
+    must have been to turn the prediction ``(mu0, cov0)`` into ``(mu1, cov1)``,
+    clipped as ``InformationSite.as_position_prior`` clips."""
+    prediction = Gaussian(mu0, cov0)
+    site = InformationSite.between(Gaussian(mu1, cov1), prediction)
+    return None if site is None else site.as_position_prior(prediction, min_gain)

@@ -15,6 +15,7 @@ from cvgraph_pf import (
     AerialMap,
     Belief,
     Gaussian,
+    InformationSite,
     MeasurementModel,
     MixturePrior,
     Motion,
@@ -115,7 +116,9 @@ class FactorGraphLocalizer:
         self._guess = [np.array(prior.mean)]
         self._pred_cov = [np.array(prior.cov)]
         self._graph = gtsam.NonlinearFactorGraph()  # prior and odometry, all steps
-        self._fix_list: list[tuple[int, PositionPrior | MixturePrior]] = []
+        self._fix_list: list[
+            tuple[int, PositionPrior | MixturePrior | InformationSite]
+        ] = []
         self._new = gtsam.NonlinearFactorGraph()
         self._new_values = gtsam.Values()
         self._stamps = gtsam.FixedLagSmootherKeyTimestampMap()
@@ -164,6 +167,8 @@ class FactorGraphLocalizer:
             self._pred_cov.append(self._pred_cov[-1] + motion.cov)
             self._stamps.insert((key, self.t * self.dt))
             self._predicted = Gaussian(guess, self._belief_cov + motion.cov)
+        else:  # more evidence for the same node: its prediction is the belief
+            self._predicted = Gaussian(self._belief_mean, self._belief_cov)
         used = self._add_fixes(evidence)
         return self._solve(used)
 
@@ -178,6 +183,12 @@ class FactorGraphLocalizer:
             return None
         answer = self.model.priors(evidence, self.aerial_map, self._predicted)
         for prior in answer.priors:
+            if isinstance(prior, InformationSite) and (
+                self.gnc or not self._nodes.takes_information
+            ):  # GNC weighs noise models, and a pose's position is not linear
+                prior = prior.as_position_prior(self._predicted)
+                if prior is None:
+                    continue
             self._fix_list.append((self.t, prior))
             self._add(self._prior_factor(self.t, prior), keep=False)
         self.n_fixes += len(answer.priors)
@@ -188,6 +199,8 @@ class FactorGraphLocalizer:
         ``kernel`` False leaves a Gaussian prior without its kernel)."""
         if isinstance(prior, MixturePrior):
             return self._nodes.mixture_prior(X(t), prior)
+        if isinstance(prior, InformationSite):
+            return self._nodes.information_prior(X(t), prior, self._guess[t])
         if not np.isfinite(prior.mean).all():
             raise CvgraphError(f"graph: non-finite prior at step {t}")
         noise = gaussian(prior.cov)

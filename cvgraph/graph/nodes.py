@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import gtsam
 import numpy as np
 
-from cvgraph_pf import MixturePrior, Motion
+from cvgraph_pf import InformationSite, MixturePrior, Motion
 
 from ..errors import CvgraphError
 from .mixture import max_mixture_factor
@@ -69,6 +69,7 @@ class Point2Nodes:
     """Nodes are positions; odometry is ``BetweenFactorPoint2``."""
 
     name = "point2"
+    takes_information = True  # a node is its position: an exact linear site
 
     def start(self, key, mean: np.ndarray, cov: np.ndarray):
         """The start prior and the first node's value."""
@@ -87,6 +88,18 @@ class Point2Nodes:
     def anchor(self, key, value, marginal: np.ndarray):
         """A prior holding a node at its estimate with its marginal covariance."""
         return gtsam.PriorFactorPoint2(key, value, gaussian(marginal))
+
+    def information_prior(self, key, site: InformationSite, at: np.ndarray):
+        """``site`` as a linear factor (its information may be indefinite, which
+        no noise model holds), linearised at ``at``."""
+        # Its cost at at + δ as GTSAM's ½ f − gᵀδ + ½ δᵀ G δ.
+        at = np.asarray(at, float)
+        g = site.vector - site.info @ at
+        f = at @ site.info @ at - 2.0 * site.vector @ at + site.constant
+        factor = gtsam.HessianFactor(key, site.info, g, f)
+        point = gtsam.Values()
+        point.insert(key, at)
+        return gtsam.LinearContainerFactor(factor, point)
 
     def mixture_prior(self, key, mix: MixturePrior):
         return max_mixture_factor(key, mix, _point2_position, 2)
@@ -109,6 +122,7 @@ class Pose2Nodes:
     ``PoseMotion``; the fixes constrain the translation only."""
 
     name = "pose2"
+    takes_information = False
 
     def start(self, key, mean: np.ndarray, cov: np.ndarray):
         # The heading is unknown until the first PoseMotion gives it.

@@ -8,11 +8,13 @@ from cvgraph_pf import (
     CAPF,
     PPF,
     AerialMap,
+    Belief,
     CvgraphError,
     DescriptorEvidence,
     Fix,
     FixModel,
     Gaussian,
+    InformationSite,
     MixtureFix,
     ParticleFilter,
     RobustFix,
@@ -157,6 +159,30 @@ def test_dividing_gaussians_by_hand():
     np.testing.assert_allclose(site.mean, [2.0, 0.0], atol=1e-12)
     np.testing.assert_allclose(site.cov, np.diag([1.0, 1e3]))
     assert divide_gaussians(np.zeros(2), np.eye(2), np.zeros(2), np.eye(2)) is None
+
+
+def test_an_information_site_is_posterior_over_prediction_by_hand():
+    # N((1, 2), diag(2, ½)) / N(0, I): information diag(½, 2) − I, vector
+    # info₁ μ₁ = (½, 4); cost + the prediction's = the posterior's, so zero
+    # at the posterior mean.
+    post, pred = (
+        Gaussian([1.0, 2.0], np.diag([2.0, 0.5])),
+        Gaussian.isotropic([0.0, 0.0], 1.0),
+    )
+    site = InformationSite.between(post, pred)
+    np.testing.assert_allclose(site.info, np.diag([-0.5, 1.0]))
+    np.testing.assert_allclose(site.vector, [0.5, 4.0])
+    for x in ([0.0, 0.0], [1.0, 2.0], [-3.0, 7.5]):
+        x = np.array(x)
+        cost = 0.5 * x @ site.info @ x - site.vector @ x + 0.5 * site.constant
+        want = 0.5 * (x - post.mean) @ np.linalg.inv(post.cov) @ (x - post.mean)
+        assert cost + 0.5 * x @ x == pytest.approx(want)
+    # As a Gaussian prior: y exact (information 1, mean 4), x widened → floor.
+    prior = site.as_position_prior(pred)
+    np.testing.assert_allclose(prior.cov, np.diag([1e3, 1.0]))
+    np.testing.assert_allclose(prior.mean, [0.0, 4.0], atol=1e-12)
+    singular = Belief(np.zeros(2), np.zeros((2, 2)))
+    assert InformationSite.between(singular, pred) is None
 
 
 def test_capf_site_pulls_toward_the_closer_descriptor_and_not_across():

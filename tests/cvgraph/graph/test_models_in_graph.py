@@ -72,8 +72,44 @@ def test_the_filter_site_is_what_the_filter_gained():
     prior = pf.Gaussian.isotropic([0.0, 0.0], 2.0)
     model.started(prior)
     (site,) = model.priors(FilterFix([3.0, 0.0]), None, prior).priors
-    np.testing.assert_allclose(site.mean, [3.0, 0.0], atol=0.2)
-    np.testing.assert_allclose(site.cov, 3.0 * np.eye(2), rtol=0.1, atol=0.3)
+    cov = np.linalg.inv(site.info)
+    np.testing.assert_allclose(cov @ site.vector, [3.0, 0.0], atol=0.2)
+    np.testing.assert_allclose(cov, 3.0 * np.eye(2), rtol=0.1, atol=0.3)
+
+
+class SpreadingModel:
+    """A model whose one site turns the graph's prediction into ``posterior``
+    — wider than the prediction along x, narrower along y."""
+
+    posterior = pf.Gaussian([1.0, -0.5], np.diag([2.0, 0.5]))
+
+    def priors(self, evidence, aerial_map, predicted):
+        return pf.Priors((pf.InformationSite.between(self.posterior, predicted),))
+
+
+@pytest.mark.parametrize("mode", ["isam2", "fixed_lag", "smoother"])
+def test_an_information_site_may_widen_the_graphs_belief(mode):
+    # Prediction N((0, 0), I) after one odometry step from N(0, 0.5 I): the
+    # site is indefinite, and the graph's belief is exactly the posterior
+    # (a clipped Gaussian prior could only narrow it, and would miss x).
+    loc = FactorGraphLocalizer(mode, SpreadingModel())
+    loc.start(pf.Gaussian([0.0, 0.0], 0.5 * np.eye(2)))
+    b = loc.step(pf.Motion([0.0, 0.0], 0.5 * np.eye(2)), OneFix([0.0, 0.0]))
+    if mode == "smoother":
+        b = loc.track()[-1]
+    np.testing.assert_allclose(b.mean, [1.0, -0.5], atol=1e-9)
+    np.testing.assert_allclose(b.cov, np.diag([2.0, 0.5]), atol=1e-9)
+
+
+def test_a_pose_graph_takes_the_information_site_clipped():
+    # Prediction N(0, I), the same site diag(−½, 1): a pose's position is not
+    # linear in the pose, so the graph takes the site as a Gaussian prior —
+    # y exact, x at the floor of 10⁻³ of the prediction's information, no pull.
+    loc = FactorGraphLocalizer("isam2", SpreadingModel(), odometry="pose2")
+    loc.start(pf.Gaussian([0.0, 0.0], np.eye(2)))
+    b = loc.step(None, OneFix([0.0, 0.0]))
+    np.testing.assert_allclose(b.mean, [0.0, -0.5], atol=1e-6)
+    np.testing.assert_allclose(b.cov, np.diag([1 / 1.001, 0.5]), rtol=1e-6)
 
 
 @pytest.mark.parametrize("mode", ["isam2", "smoother"])
