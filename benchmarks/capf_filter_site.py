@@ -3,8 +3,8 @@ to the likelihood × the graph's Gaussian prediction, ``graph.capf_site:
 grid``) against the site that turns the graph's prediction into the
 posterior of a ``pf:capf`` filter beside the graph (``cvgraph_pf.FilterSite``,
 ``graph.capf_site: filter``, the default), with the side filter's particle
-count. Each variant is ``mode/particles`` (0: the
-config's filter count; ``grid``: the grid site).
+count. Each variant is ``mode/particles`` (0: the filter's own count, 200;
+``grid``: the grid site; the default ``graph.capf_particles`` is 1000).
 
     CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/capf_filter_site.py \\
         --regime hard --seeds 7 --nees \\
@@ -31,7 +31,8 @@ prior. Now (stop 31) the site is exact — the ``InformationSite`` that turns
 the graph's prediction into the filter's posterior moments, indefinite
 where the cloud spread, a linear GTSAM factor: iSAM2 6.29 / 8.14 (0.96 /
 0.92), fixed-lag 6.44 / 8.04 (0.96 / 0.92), the smoother 4.35 / 5.90
-(0.97 / 0.93).
+(0.97 / 0.93); with 1000 side particles iSAM2 6.24 / 8.02 (0.97 / 0.93),
+the smoother 4.29 / 5.78 (0.97 / 0.93), so 1000 became the default.
 """
 
 from __future__ import annotations

@@ -175,7 +175,7 @@ class GraphConfig:
     # capf in a graph: a beside-running filter's per-step site (filter, with
     # capf_particles, None: filter.n_particles) or the grid site (README)
     capf_site: str = "filter"
-    capf_particles: int | None = None
+    capf_particles: int | None = 1000
     lag_s: float = 20.0  # fixed-lag window
     # iSAM2: start afresh from the newest node's marginal every so many steps
     # (GTSAM's update grows with the nodes held, see README); auto: hold the

@@ -151,7 +151,7 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
 
 def capf_filter_site(cfg, amap, capf, rng) -> pf.FilterSite:
     """The graph's compare-all prior: a particle filter with ``capf`` beside
-    it (``graph.capf_particles`` particles, by default the filter's)."""
+    it (``graph.capf_particles`` particles; None: the filter's)."""
     conf, n = cfg.filter, cfg.graph.capf_particles
     if n is not None:
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:

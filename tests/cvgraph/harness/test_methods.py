@@ -49,7 +49,7 @@ def test_methods_are_built_from_their_two_halves():
     # The graph's compare-all prior: a filter with the CAPF model beside it.
     assert isinstance(graph.model, pf.FilterSite) and graph.aerial_map is amap
     side = graph.model.filt
-    assert side.likelihood.max_reach == 30.0 and side.n_particles == 200
+    assert side.likelihood.max_reach == 30.0 and side.n_particles == 1000
     assert methods.smoothed("smoother:ppf") and not methods.smoothed("isam2:ppf")
 
 
@@ -59,10 +59,14 @@ def test_the_graphs_compare_all_prior_is_chosen_by_config():
     grid = load_config(None, ["graph.capf_site=grid"])
     model = methods.build("isam2:capf", grid, amap, rng, 0.2).model
     assert isinstance(model, pf.CAPF)
-    many = load_config(None, ["graph.capf_particles=1000"])
+    many = load_config(None, ["graph.capf_particles=3000"])
     assert (
         methods.build("smoother:capf", many, amap, rng, 0.2).model.filt.n_particles
-        == 1000
+        == 3000
+    )
+    same = load_config(None, ["graph.capf_particles=null"])
+    assert methods.build("isam2:capf", same, amap, rng, 0.2).model.filt.n_particles == (
+        same.filter.n_particles
     )
     with pytest.raises(CvgraphError, match=r"graph\.capf_site"):
         load_config(None, ["graph.capf_site=mixture"])
