@@ -44,6 +44,18 @@ def graph_method(
     return build
 
 
+def grid_site_method(mode: str = "isam2"):
+    """A method factory: ``mode:capf`` on the grid site (``graph.capf_site:
+    grid``), the Gaussian site the capf studies of generators 2–3 start from
+    (register it with ``timed=True``)."""
+
+    def build(cfg, amap, rng, step_s):
+        cfg = replace(cfg, graph=replace(cfg.graph, capf_site="grid"))
+        return methods.build(f"{mode}:capf", cfg, amap, rng, step_s)
+
+    return build
+
+
 def variant_study(
     doc: str, prefix: str, factory: Callable, variants: str, baselines: list[str]
 ) -> None:

@@ -3,6 +3,8 @@ particle filter whose likelihood is, each step, the Gaussian site the graph
 gets (moment-matched to its own particles' prediction) against the paper's CAPF
 filter and iSAM2 with the CAPF model. If the site filter scores like iSAM2, the
 Gaussian summary of the compare-all likelihood, not the estimator, is the gap.
+The figures below name the grid site ``isam2:capf``, as it was then; it
+now runs as ``isam2:capf-grid``, and ``isam2:capf`` is the filter site.
 
     CVGRAPH_DATA=… python benchmarks/capf_gap.py --seeds 0,1,2
 
@@ -26,7 +28,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from _regimes import error_table, graph_method, study_parser
+from _regimes import error_table, graph_method, grid_site_method, study_parser
 
 import cvgraph_pf as pf
 from cvgraph.harness import methods
@@ -120,7 +122,9 @@ def main() -> None:
     )
     args = ap.parse_args()
     methods.register("pf:capf-site", site_filter)
-    names = ["pf:capf", "pf:capf-site", "isam2:capf"]
+    # Their baseline is the grid site; isam2:capf is now the filter site.
+    methods.register("isam2:capf-grid", grid_site_method(), timed=True)
+    names = ["pf:capf", "pf:capf-site", "isam2:capf-grid", "isam2:capf"]
     for f in filter(None, args.inflate.split(",")):
         methods.register(f"isam2:capf-x{f}", inflated(float(f)), timed=True)
         names.append(f"isam2:capf-x{f}")

@@ -1,5 +1,7 @@
 """Does a small mixture fitted to the compare-all likelihood close the gap
 between iSAM2 with the CAPF model and the CAPF particle filter?
+The figures below name the grid site ``isam2:capf``, as it was then; it
+now runs as ``isam2:capf-grid``, and ``isam2:capf`` is the filter site.
 
 The Gaussian site (``cvgraph_pf.site_from_likelihood``) summarises the
 prediction × likelihood on a 15 × 15 grid by one Gaussian. Here the same
@@ -34,7 +36,7 @@ the prediction's information. One seed: a diagnosis, not a table.
 from __future__ import annotations
 
 import numpy as np
-from _regimes import error_table, graph_method, study_parser
+from _regimes import error_table, graph_method, grid_site_method, study_parser
 
 import cvgraph_pf as pf
 from cvgraph.harness import methods
@@ -243,7 +245,9 @@ def main() -> None:
     ap.add_argument("--components", default="1,3", help="basin mixtures")
     ap.add_argument("--em", default="", help="EM mixtures: K, 'b' bounded (1b,3)")
     args = ap.parse_args()
-    names = ["pf:capf", "isam2:capf"]
+    # Their baseline is the grid site; isam2:capf is now the filter site.
+    methods.register("isam2:capf-grid", grid_site_method(), timed=True)
+    names = ["pf:capf", "isam2:capf-grid", "isam2:capf"]
     for c in filter(None, args.components.split(",")):
         methods.register(f"isam2:capf-mix{c}", factory("isam2", int(c)), timed=True)
         names.append(f"isam2:capf-mix{c}")

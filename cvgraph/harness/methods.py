@@ -200,13 +200,3 @@ def check(names: list[str], custom=()) -> None:
     """Every name is a registered, custom or ``estimator:model`` method."""
     for name in names:
         spec(name, custom)
-
-
-def smoothed(name: str) -> bool:
-    """Whether the method's answer is its ``track()`` at the end."""
-    if name in _REGISTRY:
-        return False
-    try:
-        return canonical(name).startswith("smoother:")
-    except CvgraphError:
-        return False

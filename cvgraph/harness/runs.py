@@ -63,11 +63,11 @@ class Track:
         )
 
 
-def run_estimator(estimator, run: Run, evidence, smoothed: bool = False) -> Track:
+def run_estimator(estimator, run: Run, evidence) -> Track:
     """Start at the run's prior, step through its odometry and the evidence
-    (``evidence[t]``, first image included), and stack the beliefs; with
-    ``smoothed``, or when the estimator ``answers_at_end``, its ``track()``
-    replaces them at the end."""
+    (``evidence[t]``, first image included), and stack the beliefs; when the
+    estimator ``answers_at_end`` (a batch smoother), its ``track()`` replaces
+    them at the end."""
     beliefs, times = [], []
     t0 = time.perf_counter()
     estimator.start(run.prior)
@@ -77,7 +77,7 @@ def run_estimator(estimator, run: Run, evidence, smoothed: bool = False) -> Trac
         t0 = time.perf_counter()
         beliefs.append(estimator.step(motion, evidence[t]))
         times.append(time.perf_counter() - t0)
-    if smoothed or getattr(estimator, "answers_at_end", False):
+    if getattr(estimator, "answers_at_end", False):
         t0 = time.perf_counter()
         beliefs = estimator.track()
         times[-1] += time.perf_counter() - t0

@@ -152,7 +152,7 @@ def evaluate(
         return registry.build(method, cfg, amap, rng, step_s)
 
     est = global_start(make, cfg, amap) if start == "global" else make()
-    track = run_estimator(est, run, evidence, smoothed=registry.smoothed(method))
+    track = run_estimator(est, run, evidence)
     if start == "global":
         track = dataclasses.replace(
             track, started_at=est.converged_step, started_m=est.converged_metres

@@ -50,7 +50,8 @@ def test_methods_are_built_from_their_two_halves():
     assert isinstance(graph.model, pf.FilterSite) and graph.aerial_map is amap
     side = graph.model.filt
     assert side.likelihood.max_reach == 30.0 and side.n_particles == 1000
-    assert methods.smoothed("smoother:ppf") and not methods.smoothed("isam2:ppf")
+    assert methods.build("smoother:ppf", cfg, amap, rng, 0.2).answers_at_end
+    assert not methods.build("isam2:ppf", cfg, amap, rng, 0.2).answers_at_end
 
 
 def test_the_graphs_compare_all_prior_is_chosen_by_config():
