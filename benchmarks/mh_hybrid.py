@@ -16,10 +16,11 @@ solve per step, so its cost grows with the drive). Each variant is
 Measured (repetitive city, development seed 7, one run; mean error m,
 complete / test; median ms per step, a sweep running beside it):
 isam2:fix 5.24 / 5.63 (0.30 / 0.26 ms), isam2:mh 4.72 / 4.92 (1.09 / 0.53
-ms), 10/0.99 5.23 / 6.08 (16.8 / 6.6 ms) — no better than ``isam2:fix``. 30/0.999 and 3/0.9 together did not finish one
-run in 15 minutes. Not pursued: the hypotheses here are plain Gaussians, where
-``mh``'s are under its kernel, and the hybrid's cost on this machine leaves
-no room to study the difference on the report seeds.
+ms), 10/0.99 5.23 / 6.08 (16.8 / 6.6 ms) — no better than ``isam2:fix``.
+30/0.999 and 3/0.9 together did not finish one run in 15 minutes. Not
+pursued: the hypotheses here are plain Gaussians, where ``mh``'s are under
+its kernel, and the hybrid's cost on this machine leaves no room to study
+the difference on the report seeds.
 """
 
 from __future__ import annotations

@@ -3,9 +3,10 @@
 A particle filter asks a measurement model for the log-likelihood of each
 particle; a factor graph asks the same model for ``Priors``: Gaussian position
 measurements, each optionally under a robust kernel. A model whose likelihood
-is no Gaussian (compare-all) answers with the Gaussian *site* that moment
-matching gives: the prediction times the likelihood, evaluated on a grid,
-fitted by a Gaussian, divided by the prediction.
+is no Gaussian (compare-all) answers with a Gaussian *site*: what turns the
+prediction into a posterior's moments — the prediction times the likelihood
+on a grid (``site_from_likelihood``), or a particle filter's cloud
+(``FilterSite``, as an ``InformationSite``, which may widen the belief).
 """
 
 from __future__ import annotations

@@ -182,6 +182,7 @@ class FactorGraphLocalizer:
         if evidence is None or not getattr(evidence, "valid", True):
             return None
         answer = self.model.priors(evidence, self.aerial_map, self._predicted)
+        added = 0
         for prior in answer.priors:
             if isinstance(prior, InformationSite) and (
                 self.gnc or not self._nodes.takes_information
@@ -191,8 +192,9 @@ class FactorGraphLocalizer:
                     continue
             self._fix_list.append((self.t, prior))
             self._add(self._prior_factor(self.t, prior), keep=False)
-        self.n_fixes += len(answer.priors)
-        return answer.fix if answer.priors else None
+            added += 1
+        self.n_fixes += added
+        return answer.fix if added else None
 
     def _prior_factor(self, t: int, prior, kernel: bool = True):
         """The factor of one prior on node ``t`` (GNC brings its own loss, so
