@@ -39,20 +39,20 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from _regimes import variant_study
+from _regimes import grid_site_method, variant_study
 
 from cvgraph.harness import methods
 
 
 def factory(spec: str):
     mode, particles = spec.split("/")
+    if particles == "grid":
+        return grid_site_method(mode)
 
     def build(cfg, amap, rng, step_s):
-        if particles == "grid":
-            graph = replace(cfg.graph, capf_site="grid")
-        else:
-            graph = replace(cfg.graph, capf_site="filter")
-            graph = replace(graph, capf_particles=int(particles) or None)
+        graph = replace(
+            cfg.graph, capf_site="filter", capf_particles=int(particles) or None
+        )
         return methods.build(
             f"{mode}:capf", replace(cfg, graph=graph), amap, rng, step_s
         )

@@ -124,7 +124,6 @@ class FactorGraphLocalizer:
         self._stamps = gtsam.FixedLagSmootherKeyTimestampMap()
         self._yaw = [0.0]
         self._belief_mean = np.array(prior.mean)  # the latest solved position
-        self._predicted = Gaussian(prior.mean, prior.cov)
         factor, value = self._nodes.start(X(0), prior.mean, prior.cov)
         self._add(factor)
         self._new_values.insert(X(0), value)
