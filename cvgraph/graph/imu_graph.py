@@ -12,7 +12,6 @@ from cvgraph_pf import (
     Belief,
     Gaussian,
     ImuMotion,
-    MixtureFix,
     MixturePrior,
     PositionPrior,
 )
@@ -61,7 +60,10 @@ class ImuGraph:
     With the ``mh`` model (``MixtureFix``) each key takes the hypothesis that
     the IMU's prediction of it is assigned, or none for the null, and keeps
     it (``ImuLocalizer.step``); its hypotheses keep their kernels' widths.
-    ``window_steps`` is the localizer's (``imu.window_steps``).
+    With ``capf`` each step's prior is the compare-all grid site at the
+    prediction; a filter site (``FilterSite``) cannot ride on the chain, its
+    filter needing the velocity odometry. ``window_steps`` is the
+    localizer's (``imu.window_steps``).
     """
 
     GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
@@ -77,13 +79,12 @@ class ImuGraph:
         window_steps: int | None = None,
         max_jump_m: float | None = None,
     ) -> None:
-        fix_like = not getattr(model, "needs_prediction", False) or isinstance(
-            model, MixtureFix
-        )
-        if not fix_like or not callable(getattr(model, "priors", None)):
+        # A model that must follow the odometry itself (a filter site) cannot
+        # ride on the IMU chain; every other model answers position priors.
+        if hasattr(model, "moved") or not callable(getattr(model, "priors", None)):
             raise CvgraphError(
-                f"imu: the IMU graph takes fix-like models (fix, ppf, mh), "
-                f"not {model!r}"
+                f"imu: the IMU graph takes models with position priors (fix, "
+                f"ppf, mh, capf on its grid site), not {model!r}"
             )
         self.model, self.noise, self.aerial_map = model, noise or ImuNoise(), aerial_map
         self.lost_steps, self.agree_m = lost_steps, agree_m

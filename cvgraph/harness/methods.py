@@ -33,8 +33,6 @@ MODELS: dict[str, Callable] = {
 # Estimator names and the graph mode each one is.
 GRAPH_MODES = {"isam2": "isam2", "fixed-lag": "fixed_lag", "smoother": "smoother"}
 ESTIMATORS = ("pf", *GRAPH_MODES, "imu")
-# The IMU graph (iSAM2 over IMU preintegration) takes Gaussian position priors.
-IMU_MODELS = ("fix", "ppf", "mh")
 ALIASES = {
     "ppf": "pf:ppf",
     "capf": "pf:capf",
@@ -87,11 +85,6 @@ def canonical(name: str) -> str:
     if name == "dr":
         return name
     estimator, sep, model = name.partition(":")
-    if estimator == "imu" and model in MODELS and model not in IMU_MODELS:
-        raise CvgraphError(
-            f"compare.methods: '{name}': the IMU graph takes the models "
-            f"{', '.join(IMU_MODELS)}"
-        )
     if not sep or estimator not in ESTIMATORS or model not in MODELS:
         raise CvgraphError(
             f"compare.methods: unknown method '{name}' (known: dr, "
@@ -103,16 +96,8 @@ def canonical(name: str) -> str:
 
 
 def factorial() -> list[str]:
-    """Every estimator with every model it takes, and dead reckoning."""
-    return [
-        "dr",
-        *(
-            f"{e}:{m}"
-            for e in ESTIMATORS
-            for m in MODELS
-            if e != "imu" or m in IMU_MODELS
-        ),
-    ]
+    """Every estimator with every model, and dead reckoning."""
+    return ["dr", *(f"{e}:{m}" for e in ESTIMATORS for m in MODELS)]
 
 
 def seed_name(name: str) -> str:
@@ -132,6 +117,8 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
     if estimator == "pf":
         return pf.ParticleFilter.from_config(cfg.filter, amap, model, rng)
     if estimator == "imu":
+        # capf rides on the IMU chain as its grid site: the filter site's
+        # filter would need the velocity odometry an IMU method does not use.
         noise = ImuNoise.from_config(cfg.imu)
         return ImuGraph(
             model,

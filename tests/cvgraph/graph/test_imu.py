@@ -67,17 +67,18 @@ class AtFix:
         return (self.fix,)
 
 
-def _straight_drive(est, evidence_at):
+def _straight_drive(est, evidence_at, start_off=(0.0, 0.0), start_sigma=1.0):
     """10 s north-east at 10 m/s, images at 5 Hz, IMU at 100 Hz, no noise (a
     level body moving at constant velocity feels gravity alone), through
-    ``est`` with ``evidence_at(truth)`` per image; its errors in metres."""
+    ``est`` started ``start_off`` m from the truth with ``evidence_at(truth)``
+    per image; its errors in metres."""
     heading = np.pi / 4
     t_img = np.arange(51) * 0.2
     truth = 10.0 * t_img[:, None] * [np.cos(heading), np.sin(heading)]
     t_imu = np.arange(0.0, 10.0, 0.01)
     acc = np.tile([0.0, 0.0, 9.81], (len(t_imu), 1))
     gyro = np.zeros((len(t_imu), 3))
-    est.start(pf.Gaussian.isotropic(truth[0], 1.0))
+    est.start(pf.Gaussian.isotropic(truth[0] + np.asarray(start_off), start_sigma))
     beliefs = [est.step(None, evidence_at(truth[0]))]
     for i in range(1, len(t_img)):
         lo, hi = np.searchsorted(t_imu, [t_img[i - 1], t_img[i]])
@@ -118,9 +119,25 @@ def test_the_imu_method_recovers_a_straight_noise_free_drive():
     assert err.max() < 0.25 and err.mean() < 0.1
 
 
-def test_the_imu_method_needs_the_imu_and_a_fix_like_model():
-    with pytest.raises(CvgraphError, match="fix-like models"):
-        ImuGraph(pf.CAPF())
+def test_the_imu_method_follows_the_compare_all_evidence():
+    # Aerial images every 2 m around the drive, each described by its own
+    # geotag, and the query by the truth: the compare-all likelihood peaks
+    # at the truth. Started 3 m off (σ 4 m), the grid sites pull the chain in.
+    g = np.arange(-10.0, 81.0, 2.0)
+    tiles = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
+    amap = pf.AerialMap(tiles, tiles)
+    est = ImuGraph(pf.CAPF(), ImuNoise(gravity=9.81, gyro_bias_prior=1e-3), amap)
+    err = _straight_drive(
+        est, lambda xy: pf.DescriptorEvidence(amap, xy), (3.0, -3.0), 4.0
+    )
+    assert err[0] > 4.0 and err[-10:].max() < 1.0
+
+
+def test_the_imu_method_needs_the_imu_and_position_priors():
+    amap = pf.AerialMap(np.zeros((1, 2)), np.zeros((1, 2)))
+    site = pf.FilterSite(pf.ParticleFilter(amap, pf.CAPF(), n_particles=10))
+    with pytest.raises(CvgraphError, match="models with position priors"):
+        ImuGraph(site)
     est = ImuGraph(pf.RobustFix())
     est.start(pf.Gaussian.isotropic([0.0, 0.0], 1.0))
     with pytest.raises(CvgraphError, match="needs the drive's IMU"):

@@ -12,9 +12,9 @@ from cvgraph.harness import methods
 
 def test_the_factorial_is_every_estimator_with_every_model():
     names = methods.factorial()
-    # pf, isam2, fixed-lag, smoother × ppf, capf, fix, mh; imu × fix, ppf, mh.
-    assert names[0] == "dr" and len(names) == 1 + 4 * 4 + 3
-    assert "imu:fix" in names and "imu:capf" not in names
+    # pf, isam2, fixed-lag, smoother, imu × ppf, capf, fix, mh.
+    assert names[0] == "dr" and len(names) == 1 + 5 * 4
+    assert {"imu:fix", "imu:capf"} <= set(names)
     assert {"pf:ppf", "pf:capf", "pf:fix", "isam2:capf", "smoother:fix"} <= set(names)
     assert "fixed-lag:ppf" in names
 
@@ -77,9 +77,14 @@ def test_the_graphs_compare_all_prior_is_chosen_by_config():
         )
 
 
-def test_the_imu_graph_takes_fix_like_models_only():
-    with pytest.raises(CvgraphError, match="IMU graph takes the models fix, ppf, mh"):
-        methods.canonical("imu:capf")
+def test_the_imu_graph_takes_capf_on_its_grid_site():
+    # The filter site's filter would need velocity odometry, which an IMU
+    # method does not use: imu:capf is the compare-all grid site.
+    cfg = load_config()
+    assert cfg.graph.capf_site == "filter"
+    amap = pf.AerialMap(np.zeros((1, 2)), np.zeros((1, 2)))
+    est = methods.build("imu:capf", cfg, amap, np.random.default_rng(0), 0.2)
+    assert isinstance(est.model, pf.CAPF)
 
 
 @pytest.mark.parametrize("bad", ["ekf", "pf:gps", "ekf:capf", "pf"])

@@ -230,14 +230,14 @@ def test_compare_runs_every_method_on_a_recording(
     assert code == 0
     result = json.loads(capsys.readouterr().out)
     seen = {(m["method"], m["split"]) for m in result["metrics"]}
-    assert len(seen) == 20 and {s for _, s in seen} == {"test"}
+    assert len(seen) == 21 and {s for _, s in seen} == {"test"}
     for m in result["metrics"]:
         assert m["n_steps"] == 100 and np.isfinite(m["mean_error"])
     for name in ("results.json", "metrics.csv", "errors.csv"):
         assert (res / name).stat().st_size > 100
     assert (res / "figures" / "error_bands_test.png").stat().st_size > 1000
     tum = list((res / "trajectories").glob("test_*_run1.tum"))
-    assert len(tum) == 20
+    assert len(tum) == 21
 
 
 def test_settings_only_writes_the_file_the_flags_describe(tmp_path, capsys):
