@@ -1,0 +1,77 @@
+"""Multi-hypothesis priors whose later hypotheses are gated at the graph's
+prediction: a cluster after a step's largest stays a hypothesis only if its
+squared Mahalanobis distance from the prediction (its covariance plus the
+prediction's) is at most ``g²``. If the wrong hypotheses that ``mh`` takes
+where no cluster is right were far from the estimate, a gate would drop
+them. Each variant is ``isam2:mh`` so gated, against ``isam2:fix`` and
+``isam2:mh``.
+
+    CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/mh_gate.py \\
+        --regime hard --seeds 7 --variants 2,6,12 --nees
+
+Measured (stop 32; repetitive city, development seed 7, 5 runs; mean error
+m, complete / test): isam2:fix 5.22 / 5.82, isam2:mh 4.58 / 5.07, g² = 2 /
+6 / 12 4.58 / 5.08, 4.58 / 5.07, 4.58 / 5.07 (NEES ≤ 5.99 share 0.99 / 0.98
+each). Even g² = 2 (about 18 m for a fix's σ of 11.6 m and the graph's 5 m)
+changes nothing: the max-mixture already takes only hypotheses near the
+estimate, so the aliases it follows lie within the gate, and ``mh`` keeps
+no gate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from _regimes import graph_method, variant_study
+
+import cvgraph_pf as pf
+
+
+class GatedMixtureFix:
+    """``base`` (a ``MixtureFix``) whose hypotheses after the largest must lie
+    within ``g2`` of the prediction (see the module's docstring)."""
+
+    needs_prediction = True
+
+    def __init__(self, base: pf.MixtureFix, g2: float) -> None:
+        self.base, self.g2 = base, g2
+        self.bandwidth = base.bandwidth
+
+    def log_likelihood(self, particles, evidence, aerial_map):
+        return self.base.log_likelihood(particles, evidence, aerial_map)
+
+    def priors(self, evidence, aerial_map, predicted):
+        answer = self.base.priors(evidence, aerial_map, predicted)
+        if not answer.priors:
+            return answer
+        (mix,) = answer.priors
+        mu, cov = np.asarray(predicted.mean), np.asarray(predicted.cov)
+        d = mix.means - mu
+        g2 = np.array(
+            [r @ np.linalg.solve(c + cov, r) for r, c in zip(d, mix.covs, strict=True)]
+        )
+        keep = g2 <= self.g2
+        keep[0] = True  # the largest is the fix model's one, under its kernel
+        weights = mix.weights[keep] * mix.weights.sum() / mix.weights[keep].sum()
+        gated = replace(
+            mix, means=mix.means[keep], covs=mix.covs[keep], weights=weights
+        )
+        return pf.Priors((gated,), answer.fix, answer.reason)
+
+
+def factory(spec: str):
+    g2 = float(spec)
+    return graph_method(
+        lambda cfg: GatedMixtureFix(pf.MixtureFix.from_config(cfg.graph, cfg.ppf), g2)
+    )
+
+
+def main() -> None:
+    variant_study(
+        __doc__, "isam2:mh-gate", factory, "2,6,12", ["isam2:fix", "isam2:mh"]
+    )
+
+
+if __name__ == "__main__":
+    main()
