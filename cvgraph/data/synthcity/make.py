@@ -44,7 +44,7 @@ from .render import AerialCamera, GroundCamera, prefiltered
 from .streets import street_layout
 
 logger = logging.getLogger("cvgraph")
-GENERATOR = "cvgraph synthcity 3"
+GENERATOR = "cvgraph synthcity 4"
 
 
 def ground_variant(fov: int) -> str:

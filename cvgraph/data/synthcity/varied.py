@@ -182,7 +182,11 @@ def build_varied_city(
     kind[median & ~road] = GRASS
     park = np.isin(blocks, park_blocks) & inner
     if park_blocks and rng.random() < 0.5:  # one park block is a paved square
-        square = np.isin(blocks, park_blocks[:1]) & inner
+        # Never the land beyond the outer streets (a block on the map's edge):
+        # paved, it made a kilometre of edge road look alike (generator 4).
+        rim = np.unique(np.r_[blocks[0], blocks[-1], blocks[:, 0], blocks[:, -1]])
+        inland = [b for b in park_blocks if b not in rim]
+        square = np.isin(blocks, inland[:1]) & inner
         kind[square] = PLAZA
         park &= ~square
     noise = rng.normal(0, 1, (n, n)).astype(np.float32)

@@ -8,7 +8,7 @@ from testdata import TINY_CITY
 
 from cvgraph.config import SynthCityConfig
 from cvgraph.data import load_dataset
-from cvgraph.data.synthcity.city import BUILDING, MARKING, ROAD, build_city
+from cvgraph.data.synthcity.city import BUILDING, MARKING, PLAZA, ROAD, build_city
 from cvgraph.data.synthcity.make import ensure_synthcity, plan
 from cvgraph.errors import CvgraphError
 from cvgraph.io import leftovers
@@ -100,6 +100,19 @@ def test_the_papers_drive_protocol_on_the_default_city(style):
     # Extra training poses stay away from every test pose.
     assert cKDTree(test).query(drive.extra.xy)[0].min() >= cfg.extra_min_distance
     assert len(drive.extra.t) == cfg.extra_poses
+
+
+@pytest.mark.parametrize(("seed", "square"), [(2, False), (11, True)])
+def test_the_land_beyond_the_outer_streets_is_never_the_paved_square(seed, square):
+    # Generator 3 paved the rim block of these two seeds (seed 2: 87 000 m²
+    # along the western edge, whose test fixes then slid along it); now the
+    # square is an inland park block, or there is none.
+    cfg = dataclasses.replace(SynthCityConfig(), seed=seed)
+    layout, _, (city_rng, _) = plan(cfg)
+    kind = build_city(layout, cfg.size_m, city_rng, cfg.roof_matches_facade).kind
+    rim = np.r_[kind[0], kind[-1], kind[:, 0], kind[:, -1]]
+    assert not (rim == PLAZA).any()
+    assert (kind == PLAZA).any() == square
 
 
 def _assert_drivable(route, rate, seed):
