@@ -21,8 +21,8 @@ from scipy.spatial import cKDTree
 from cvgraph.config import load_config
 from cvgraph.data.registry import resolve
 from cvgraph.descriptors.pipeline import ensure_descriptors
-from cvgraph.evidence.accuracy import bad_runs
-from cvgraph.evidence.report import recall_reports
+from cvgraph.evidence.accuracy import bad_runs, fix_errors
+from cvgraph.evidence.report import split_inputs
 
 BAD_M = 25.0
 TRAIN_BINS = (0, 20, 40, 80, np.inf)  # m to the nearest training pose
@@ -52,14 +52,16 @@ def study(overrides: list[str], seed: int) -> None:
     resolved = resolve("synthcity", cfg)
     ds = resolved.load()
     desc = ensure_descriptors(resolved, ds, cfg.train, progress=False)
-    test = recall_reports(ds, resolved, desc, cfg)["test"]
+    # The test drive's fixes as `cvgraph recall` makes them (its database).
+    inputs = split_inputs(ds, "test", resolved.aerial_variant, desc, cfg.evidence)
+    errors = fix_errors(inputs.evidence, inputs.seq.xy, cfg.ppf.k, cfg.ppf.bandwidth)
     train = ds.split("train").xy
     every = ds.split("complete").xy
     if ds.extra is not None:
         train, every = np.vstack([train, ds.extra.xy]), np.vstack([every, ds.extra.xy])
     lo, hi = every.min(axis=0), every.max(axis=0)
-    xy = ds.split("test").xy
-    bad = test.errors.fix > BAD_M
+    xy = inputs.seq.xy
+    bad = errors.fix > BAD_M
     to_train = cKDTree(train).query(xy)[0]
     to_edge = np.minimum(xy - lo, hi - xy).min(axis=1)
     print(f"seed {seed}: test fixes within {BAD_M:g} m {1 - bad.mean():.3f}")
@@ -67,13 +69,13 @@ def study(overrides: list[str], seed: int) -> None:
     print(f"  wrong by distance to the edge: {shares(bad, to_edge, EDGE_BINS)}")
     for first, n in longest_runs(bad):
         run = slice(first, first + n)
-        fixes = test.errors.fix_xy[run]
+        fixes = errors.fix_xy[run]
         print(
             f"  run of {n} at step {first}: drive x {np.ptp(xy[run, 0]):.0f} × y "
             f"{np.ptp(xy[run, 1]):.0f} m from {xy[first].round()}, "
             f"{np.median(to_train[run]):.0f} m from training, "
             f"{np.median(to_edge[run]):.0f} m from the edge; fixes median "
-            f"{np.median(test.errors.fix[run]):.0f} m off, landing x "
+            f"{np.median(errors.fix[run]):.0f} m off, landing x "
             f"{fixes[:, 0].min():.0f}–{fixes[:, 0].max():.0f}, y "
             f"{fixes[:, 1].min():.0f}–{fixes[:, 1].max():.0f}"
         )

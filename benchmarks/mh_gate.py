@@ -36,10 +36,6 @@ class GatedMixtureFix:
 
     def __init__(self, base: pf.MixtureFix, g2: float) -> None:
         self.base, self.g2 = base, g2
-        self.bandwidth = base.bandwidth
-
-    def log_likelihood(self, particles, evidence, aerial_map):
-        return self.base.log_likelihood(particles, evidence, aerial_map)
 
     def priors(self, evidence, aerial_map, predicted):
         answer = self.base.priors(evidence, aerial_map, predicted)

@@ -5,13 +5,15 @@ compare the lines.
 
     PYTHONPATH=. python benchmarks/world_hashes.py --seeds 0-12 --styles varied,grid
 
-Stop 32 (generator 3 → 4, the paved rim block): of varied seeds 0–12 only 2
-and 11 changed; grid seeds 0, 1, 2 and 7 did not.
+Stop 32 (generator 3 → 4, the paved rim block; this script at 94d958c~1 and
+at 94d958c): of varied seeds 0–12 only 2 and 11 changed, of grid seeds 0–12
+none.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import hashlib
 
 import numpy as np
@@ -24,22 +26,9 @@ def world_hash(style: str, seed: int) -> str:
     cfg = load_config(None, [f"synthcity.seed={seed}", f"synthcity.style={style}"])
     city, drive, geotags, _ = world(cfg.synthcity)
     h = hashlib.sha256()
-    for a in (
-        city.height,
-        city.colour,
-        city.kind,
-        city.building,
-        city.normal,
-        city.facade,
-        city.floor_h,
-        city.win_pitch,
-        city.win_colour,
-        city.win_size,
-        city.shopfront,
-        drive.route.xy,
-        drive.extra.xy,
-        geotags,
-    ):
+    maps = [getattr(city, f.name) for f in dataclasses.fields(city)]
+    arrays = [a for a in maps if isinstance(a, np.ndarray)]
+    for a in (*arrays, drive.route.xy, drive.extra.xy, geotags):
         h.update(np.ascontiguousarray(a).tobytes())
     return h.hexdigest()[:16]
 

@@ -81,7 +81,8 @@ class ImuGraph:
     ) -> None:
         # A model that must follow the odometry itself (a filter site) cannot
         # ride on the IMU chain; every other model answers position priors.
-        if hasattr(model, "moved") or not callable(getattr(model, "priors", None)):
+        follows_odometry = callable(getattr(model, "moved", None))  # as the graph asks
+        if follows_odometry or not callable(getattr(model, "priors", None)):
             raise CvgraphError(
                 f"imu: the IMU graph takes models with position priors (fix, "
                 f"ppf, mh, capf on its grid site), not {model!r}"
