@@ -9,7 +9,6 @@ object never repeat work. ``cvgraph.evidence`` provides a FAISS-backed one.
 
 from __future__ import annotations
 
-from itertools import pairwise
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -75,20 +74,15 @@ class DescriptorEvidence:
         if not self.valid:
             raise CvgraphError("evidence: the query descriptor is not finite")
 
-    def _compute(self, rows: np.ndarray | slice, cuts: np.ndarray | None = None):
-        """Distances to aerial images ``rows``; with ``cuts``, the dot products
-        of each stretch of rows between cuts in a BLAS call of its own."""
+    def _compute(self, rows: np.ndarray | slice) -> np.ndarray:
+        """Distances to aerial images ``rows``, each row's dot product on its
+        own (a BLAS block's sum would depend on which rows share the block),
+        so a distance is the same whoever asks for it first."""
         amap = self.aerial_map
         block = amap.descriptors[rows]
         if block.dtype != self._q.dtype:  # float16 storage, float32 arithmetic
             block = block.astype(self._q.dtype)
-        if cuts is None or not len(cuts):
-            dots = block @ self._q
-        else:
-            dots = np.empty(len(block), dtype=self._q.dtype)
-            bounds = [0, *np.asarray(cuts).tolist(), len(block)]
-            for a, b in pairwise(bounds):
-                np.matmul(block[a:b], self._q, out=dots[a:b])
+        dots = _row_dots(block, self._q)
         sq = amap.sq_norms[rows] + self._q_sq - 2.0 * dots.astype(np.float64)
         return np.sqrt(np.maximum(sq, 0.0))
 
@@ -98,9 +92,8 @@ class DescriptorEvidence:
 
     def distances_in_turn(self, indices: np.ndarray) -> np.ndarray:
         """``indices (R, M)``: row r of the answer is what ``distances(indices[r])``
-        returns when the R rows ask one after another — each asker's new rows
-        (sorted, each computed once) in a block of their own (BLAS sums a
-        block its own way), in one pass of bookkeeping for all of them;
+        returns when the R rows ask one after another, in one pass of
+        bookkeeping for all of them (each new row computed once);
         ``distances`` is the one-asker case."""
         self._require_valid()
         idx = np.asarray(indices, dtype=np.intp)
@@ -109,28 +102,20 @@ class DescriptorEvidence:
         flat = idx.reshape(-1)
         if not len(self._rows) and len(flat):  # nothing asked yet this step
             rows_of = compiled(_fresh_rows) or _fresh_rows_numpy
-            lo, rows, cuts, ranked = rows_of(idx.reshape(len(idx), -1), DENSE_SPAN)
+            lo, rows = rows_of(flat, DENSE_SPAN)
             if lo >= 0:  # a table over the rows' span instead of a sort
-                table = np.empty(int(ranked[-1]) - lo + 1)
-                table[rows - lo] = self._compute(rows, cuts)
-                self._rows, self._vals = ranked, table[ranked - lo]
+                table = np.empty(int(rows[-1]) - lo + 1)
+                table[rows - lo] = self._compute(rows)
+                self._rows, self._vals = rows, table[rows - lo]
                 return table[idx - lo]
-        order = np.argsort(flat, kind="stable")  # equal rows stay in asking order
-        ranked = flat[order]
-        first = np.empty(len(ranked), dtype=bool)
-        first[:1] = True
-        np.not_equal(ranked[1:], ranked[:-1], out=first[1:])
-        rows, asker = ranked[first], order[first] // max(1, idx.shape[-1])
+        rows = np.unique(flat)
         at = np.searchsorted(self._rows, rows)
         known = at < len(self._rows)
         known[known] = self._rows[at[known]] == rows[known]
         if not known.all():
-            fresh, by = rows[~known], asker[~known]
-            order = np.argsort(by, kind="stable")  # by asker, rows ascending
-            fresh, by = fresh[order], by[order]
-            cuts = np.flatnonzero(by[1:] != by[:-1]) + 1  # one block per asker
+            fresh = rows[~known]
             rows_all = np.concatenate([self._rows, fresh])
-            vals_all = np.concatenate([self._vals, self._compute(fresh, cuts)])
+            vals_all = np.concatenate([self._vals, self._compute(fresh)])
             order = np.argsort(rows_all, kind="stable")
             self._rows, self._vals = rows_all[order], vals_all[order]
         return self._vals[np.searchsorted(self._rows, flat)].reshape(idx.shape)
@@ -172,66 +157,47 @@ class DescriptorEvidence:
         return self._fixes[key]
 
 
-def _fresh_rows(idx, dense_span):
-    """The rows ``idx (R, M)`` asks, when they span fewer than ``dense_span``
-    times as many: ``(lo, rows, cuts, ranked)`` with ``rows`` each row once,
-    grouped by the first asker and ascending within, ``cuts`` where a new
-    asker's rows begin, ``ranked`` the same rows ascending, ``lo`` the least
-    (``lo = -1`` and nothing else when the rows spread wider)."""
-    r_all, m = idx.shape
-    lo = idx[0, 0]
+def _row_dots(block: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``block @ q`` row by row: each row's sum in an order of its own."""
+    if hasattr(np, "vecdot"):  # numpy ≥ 2
+        return np.vecdot(block, q)
+    return np.einsum("ij,j->i", block, q)
+
+
+def _fresh_rows(flat, dense_span):
+    """The rows ``flat`` asks, each once and ascending, with the least
+    (``lo``), when they span fewer than ``dense_span`` times as many as
+    asked (``lo = -1`` and no rows when they spread wider)."""
+    lo = flat[0]
     hi = lo
-    for r in range(r_all):
-        for i in range(m):
-            lo = min(lo, idx[r, i])
-            hi = max(hi, idx[r, i])
-    none = np.zeros(0, dtype=np.intp)
-    if hi - lo >= dense_span * r_all * m:
-        return -1, none, none, none
-    asker = np.full(hi - lo + 1, r_all, dtype=np.intp)
-    for r in range(r_all - 1, -1, -1):  # the first asker writes last
-        for i in range(m):
-            asker[idx[r, i] - lo] = r
-    count = np.zeros(r_all + 1, dtype=np.intp)
-    for a in asker:
-        count[a] += 1
-    place = np.empty(r_all, dtype=np.intp)
-    cuts = np.empty(r_all, dtype=np.intp)
+    for i in range(len(flat)):
+        lo = min(lo, flat[i])
+        hi = max(hi, flat[i])
+    if hi - lo >= dense_span * len(flat):
+        return -1, np.zeros(0, dtype=np.intp)
+    asked = np.zeros(hi - lo + 1, dtype=np.bool_)
     n = 0
-    n_cuts = 0
-    for r in range(r_all):
-        place[r] = n
-        if n > 0 and count[r] > 0:
-            cuts[n_cuts] = n
-            n_cuts += 1
-        n += count[r]
+    for i in range(len(flat)):
+        if not asked[flat[i] - lo]:
+            asked[flat[i] - lo] = True
+            n += 1
     rows = np.empty(n, dtype=np.intp)
-    ranked = np.empty(n, dtype=np.intp)
     k = 0
     for j in range(hi - lo + 1):
-        a = asker[j]
-        if a < r_all:
-            rows[place[a]] = j + lo
-            place[a] += 1
-            ranked[k] = j + lo
+        if asked[j]:
+            rows[k] = j + lo
             k += 1
-    return lo, rows, cuts[:n_cuts], ranked
+    return lo, rows
 
 
-def _fresh_rows_numpy(idx, dense_span):
+def _fresh_rows_numpy(flat, dense_span):
     """``_fresh_rows`` by numpy's whole-array steps (cvgraph_pf without numba)."""
-    lo, hi = int(idx.min()), int(idx.max())
-    none = np.zeros(0, dtype=np.intp)
-    if hi - lo >= dense_span * idx.size:
-        return -1, none, none, none
-    asker = np.full(hi - lo + 1, len(idx), dtype=np.intp)
-    for r in range(len(idx) - 1, -1, -1):  # the first asker writes last
-        asker[idx[r] - lo] = r
-    at = np.flatnonzero(asker < len(idx))
-    order = np.argsort(asker[at], kind="stable")  # by asker, rows ascending
-    by = asker[at][order]
-    cuts = np.flatnonzero(by[1:] != by[:-1]) + 1  # one block per asker
-    return lo, at[order] + lo, cuts, at + lo
+    lo, hi = int(flat.min()), int(flat.max())
+    if hi - lo >= dense_span * flat.size:
+        return -1, np.zeros(0, dtype=np.intp)
+    asked = np.zeros(hi - lo + 1, dtype=bool)
+    asked[flat - lo] = True
+    return lo, np.flatnonzero(asked) + lo
 
 
 def as_evidence(aerial_map: AerialMap, q: object) -> Evidence | None:

@@ -130,3 +130,24 @@ def test_distances_in_turn_are_the_distances_each_asker_would_get(
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(many._rows, one._rows)
     np.testing.assert_array_equal(many._vals, one._vals)
+
+
+def test_a_distance_is_the_same_whoever_asks_for_it_first():
+    """Rows asked in different company (alone, in blocks, all at once) get
+    the same distance to the last bit: methods sharing a step's evidence
+    cannot change each other's numbers."""
+    rng = np.random.default_rng(11)
+    amap = pf.AerialMap(
+        rng.uniform(0, 1000, (3000, 2)),
+        rng.normal(size=(3000, 256)).astype(np.float32),
+    )
+    query = rng.normal(size=256).astype(np.float32)
+    everything = pf.DescriptorEvidence(amap, query).all_distances()
+    for trial in range(40):
+        ev = pf.DescriptorEvidence(amap, query)
+        for _ in range(3):
+            start = int(rng.integers(0, 2900))
+            rows = start + rng.integers(0, 100, size=int(rng.integers(1, 60)))
+            np.testing.assert_array_equal(ev.distances(rows), everything[rows])
+        scattered = rng.choice(3000, size=50, replace=False)
+        np.testing.assert_array_equal(ev.distances(scattered), everything[scattered])

@@ -156,8 +156,8 @@ def test_evidence_is_computed_once_and_only_where_needed(monkeypatch):
     computed = []
     original = DescriptorEvidence._compute
 
-    def counting(self, rows, cuts=None):
-        out = original(self, rows, cuts)
+    def counting(self, rows):
+        out = original(self, rows)
         computed.append(len(out))
         return out
 
