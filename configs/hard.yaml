@@ -9,3 +9,5 @@
 synthcity:
   style: grid
   extra_poses: 3000
+train:
+  epochs: 9  # the preset's networks and tables were made before the default became 12

@@ -118,7 +118,7 @@ class TrainConfig:
     """Training CVM-Net-I (``cvgraph train``)."""
 
     preset: str = "cpu"  # cpu | paper | tiny
-    epochs: int = 9
+    epochs: int = 12
     # Per call; when it runs out before the last epoch the command fails (and
     # resumes from its checkpoint next time): the epochs decide the model.
     time_budget_s: float | None = 3600.0
