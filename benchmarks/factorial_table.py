@@ -61,12 +61,12 @@ def _worse_axis(cell: dict) -> float:
     return min(cell["within_3sigma_x"], cell["within_3sigma_y"])
 
 
-def _worst_graph(row: dict, model: str, measure) -> float:
-    """The least ``measure`` of ``model`` over the graph estimators that ran
-    it, both drives."""
+def _worst_graph(row: dict, model: str, measure, graphs=GRAPHS) -> float:
+    """The least ``measure`` of ``model`` over the ``graphs`` estimators that
+    ran it, both drives."""
     return min(
         measure(c)
-        for e in GRAPHS
+        for e in graphs
         for sp in ("complete", "test")
         if (c := row["cells"].get(f"{e}:{model}/{sp}")) is not None
     )
@@ -108,6 +108,12 @@ def report(rows: list[dict]) -> None:
             graphs = [m for m in MODELS if f"isam2:{m}/test" in r["cells"]]
             cons = {m: _worst_graph(r, m, _nees) for m in graphs}
             sigma3 = {m: _worst_graph(r, m, _worse_axis) for m in graphs}
+            velocity = GRAPHS[:3]  # imu:capf has no filter site (see the README)
+            if "capf" in cons:
+                cons["capf, velocity graphs"] = _worst_graph(r, "capf", _nees, velocity)
+                sigma3["capf, velocity graphs"] = _worst_graph(
+                    r, "capf", _worse_axis, velocity
+                )
             print(
                 f"seed {r['seed']}: isam2÷pf same model "
                 + ", ".join(f"{m} {v:.2f}" for m, v in same.items())
