@@ -1,3 +1,4 @@
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -82,8 +83,10 @@ def test_the_hard_preset_is_the_grid_city_with_the_first_training_coverage():
     cfg = load_config(PAPER.with_name("hard.yaml"))
     assert cfg.synthcity.style == "grid" and cfg.synthcity.extra_poses == 3000
     default = load_config()
+    # It keeps the 9 epochs its networks and tables were made with.
+    assert cfg.train.epochs == 9 != default.train.epochs
     assert (cfg.ppf, cfg.filter, cfg.train) == (
         default.ppf,
         default.filter,
-        default.train,
+        replace(default.train, epochs=9),
     )

@@ -143,7 +143,7 @@ def test_a_distance_is_the_same_whoever_asks_for_it_first():
     )
     query = rng.normal(size=256).astype(np.float32)
     everything = pf.DescriptorEvidence(amap, query).all_distances()
-    for trial in range(40):
+    for _ in range(40):
         ev = pf.DescriptorEvidence(amap, query)
         for _ in range(3):
             start = int(rng.integers(0, 2900))
