@@ -25,7 +25,8 @@ from cvgraph.harness.compare import run_comparison
 from cvgraph.harness.methods import ESTIMATORS, MODELS, factorial
 
 KEYS = ("mean_error", "nees_within_95", "within_3sigma_x", "within_3sigma_y", "step_ms")
-GRAPHS = ("isam2", "fixed-lag", "smoother", "imu")  # the graph estimators
+VELOCITY_GRAPHS = ("isam2", "fixed-lag", "smoother")  # on the velocity odometry
+GRAPHS = (*VELOCITY_GRAPHS, "imu")  # the graph estimators
 
 
 def one(regime: str, seed: int) -> dict:
@@ -108,12 +109,11 @@ def report(rows: list[dict]) -> None:
             graphs = [m for m in MODELS if f"isam2:{m}/test" in r["cells"]]
             cons = {m: _worst_graph(r, m, _nees) for m in graphs}
             sigma3 = {m: _worst_graph(r, m, _worse_axis) for m in graphs}
-            velocity = GRAPHS[:3]  # imu:capf has no filter site (see the README)
-            if "capf" in cons:
-                cons["capf, velocity graphs"] = _worst_graph(r, "capf", _nees, velocity)
-                sigma3["capf, velocity graphs"] = _worst_graph(
-                    r, "capf", _worse_axis, velocity
-                )
+            if "capf" in cons:  # imu:capf has no filter site (see the README)
+                for shares, measure in ((cons, _nees), (sigma3, _worse_axis)):
+                    shares["capf, velocity graphs"] = _worst_graph(
+                        r, "capf", measure, VELOCITY_GRAPHS
+                    )
             print(
                 f"seed {r['seed']}: isam2÷pf same model "
                 + ", ".join(f"{m} {v:.2f}" for m, v in same.items())

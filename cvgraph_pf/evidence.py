@@ -157,11 +157,13 @@ class DescriptorEvidence:
         return self._fixes[key]
 
 
-def _row_dots(block: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """``block @ q`` row by row: each row's sum in an order of its own."""
-    if hasattr(np, "vecdot"):  # numpy ≥ 2
-        return np.vecdot(block, q)
+def _einsum_dots(block: np.ndarray, q: np.ndarray) -> np.ndarray:
     return np.einsum("ij,j->i", block, q)
+
+
+# ``block @ q`` row by row: each row's sum in an order of its own (numpy ≥ 2
+# has ``vecdot``; einsum's loop sums row by row too).
+_row_dots = getattr(np, "vecdot", _einsum_dots)
 
 
 def _fresh_rows(flat, dense_span):
