@@ -166,18 +166,7 @@ class ImuLocalizer:
         """One key at ``t``: the IMU samples since the last key, a ``fix``
         (with ``fix_cov``) and ``priors``, a mixture's hypothesis chosen at the
         IMU's prediction of this key."""
-        if not np.isfinite(acc).all() or not np.isfinite(gyro).all():
-            raise CvgraphError(f"imu: non-finite IMU samples before t = {t}")
-        if t <= self.t:
-            raise CvgraphError(f"imu: key time {t} is not after {self.t}")
-        pim = gtsam.PreintegratedImuMeasurements(self._params, self._bias)
-        # Sample i holds from its time to the next sample's (the last one to t).
-        dts = np.diff(np.r_[np.clip(imu_t, self.t, t), t])
-        for i in range(len(acc)):
-            if dts[i] > 0:
-                pim.integrateMeasurement(acc[i], gyro[i], dts[i])
-        if pim.deltaTij() <= 0:
-            raise CvgraphError(f"imu: no IMU samples between t = {self.t} and {t}")
+        pim, dts = self._preintegrate(t, imu_t, acc, gyro)
         self.k += 1
         k = self.k
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
@@ -243,6 +232,32 @@ class ImuLocalizer:
         if self.window_steps is not None and k - self._anchor >= self.window_steps:
             self._restart()
         return belief
+
+    def predict(self, t: float, imu_t, acc, gyro) -> np.ndarray:
+        """The position (2,) that the IMU samples since the last key predict
+        for a key at ``t``, from the current estimate and bias (what ``step``
+        starts its key from)."""
+        pim, _ = self._preintegrate(t, imu_t, acc, gyro)
+        return pim.predict(self._state, self._bias).pose().translation()[:2]
+
+    def velocity_cov(self) -> np.ndarray:
+        """The latest key's horizontal velocity covariance (2, 2), world frame."""
+        return np.asarray(self._isam.marginalCovariance(V(self.k)))[:2, :2]
+
+    def _preintegrate(self, t: float, imu_t, acc, gyro):
+        if not np.isfinite(acc).all() or not np.isfinite(gyro).all():
+            raise CvgraphError(f"imu: non-finite IMU samples before t = {t}")
+        if t <= self.t:
+            raise CvgraphError(f"imu: key time {t} is not after {self.t}")
+        pim = gtsam.PreintegratedImuMeasurements(self._params, self._bias)
+        # Sample i holds from its time to the next sample's (the last one to t).
+        dts = np.diff(np.r_[np.clip(imu_t, self.t, t), t])
+        for i in range(len(acc)):
+            if dts[i] > 0:
+                pim.integrateMeasurement(acc[i], gyro[i], dts[i])
+        if pim.deltaTij() <= 0:
+            raise CvgraphError(f"imu: no IMU samples between t = {self.t} and {t}")
+        return pim, dts
 
     def _restart(self) -> None:
         """A fresh iSAM2 holding the newest key alone, from its joint marginal

@@ -12,7 +12,9 @@ from cvgraph_pf import (
     Belief,
     Gaussian,
     ImuMotion,
+    InformationSite,
     MixturePrior,
+    Motion,
     PositionPrior,
 )
 from cvgraph_pf._validate import positive
@@ -61,9 +63,13 @@ class ImuGraph:
     the IMU's prediction of it is assigned, or none for the null, and keeps
     it (``ImuLocalizer.step``); its hypotheses keep their kernels' widths.
     With ``capf`` each step's prior is the compare-all grid site at the
-    prediction; a filter site (``FilterSite``) cannot ride on the chain, its
-    filter needing the velocity odometry. ``window_steps`` is the
-    localizer's (``imu.window_steps``).
+    prediction, or a filter site (``FilterSite``): its particle filter moves
+    by the displacement the IMU predicts for the key (never the velocity
+    odometry's), spread by the odometry's covariance plus the chain's
+    velocity covariance × dt² (a tight cloud that merely follows a chain
+    with a wrong velocity could never pull it back), and its site, turned
+    into a Gaussian measurement, is taken against the IMU's prediction.
+    ``window_steps`` is the localizer's (``imu.window_steps``).
     """
 
     GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
@@ -79,14 +85,13 @@ class ImuGraph:
         window_steps: int | None = None,
         max_jump_m: float | None = None,
     ) -> None:
-        # A model that must follow the odometry itself (a filter site) cannot
-        # ride on the IMU chain; every other model answers position priors.
-        follows_odometry = callable(getattr(model, "moved", None))  # as the graph asks
-        if follows_odometry or not callable(getattr(model, "priors", None)):
+        if not callable(getattr(model, "priors", None)):
             raise CvgraphError(
                 f"imu: the IMU graph takes models with position priors (fix, "
-                f"ppf, mh, capf on its grid site), not {model!r}"
+                f"ppf, mh, capf), not {model!r}"
             )
+        # A model that follows the motion itself (a filter site), as the graph asks.
+        self._site = callable(getattr(model, "moved", None))
         self.model, self.noise, self.aerial_map = model, noise or ImuNoise(), aerial_map
         self.lost_steps, self.agree_m = lost_steps, agree_m
         if kernel_by not in KERNEL_BY:
@@ -109,6 +114,8 @@ class ImuGraph:
         self.reanchor_jumps: list[float] = []
         self.refused_jumps: list[float] = []
         self._agreed = 0  # fixes inside the gate since the chain (re)started
+        if self._site:
+            self.model.started(prior)
         return self._last
 
     def _begin(self, seg, mean, cov2, deltas, motion_cov) -> None:
@@ -137,10 +144,17 @@ class ImuGraph:
                 seg, self._prior.mean, self._prior.cov, [motion.delta], motion.cov
             )
         priors = ()
+        predicted = Gaussian(self._last.mean, self._last.cov + motion.cov)
+        if self._site:
+            ahead = self._loc.predict(seg.t1, seg.t, seg.acc, seg.gyro)
+            dt = seg.t1 - seg.t0
+            spread = motion.cov + self._loc.velocity_cov() * dt**2
+            self.model.moved(Motion(ahead - self._last.mean, spread))
+            predicted = Gaussian(ahead, predicted.cov)
         if evidence is not None and getattr(evidence, "valid", True):
-            predicted = Gaussian(self._last.mean, self._last.cov + motion.cov)
             answer = self.model.priors(evidence, self.aerial_map, predicted)
-            priors = answer.priors
+            priors = [_as_prior(p, predicted) for p in answer.priors]
+            priors = [p for p in priors if p is not None]
             if self.kernel_by == "innovation":
                 priors = [widened(p, predicted.cov) for p in priors]
             candidates = _hypotheses(priors[0]) if priors else []
@@ -191,6 +205,14 @@ class ImuGraph:
         chain that has not yet agreed with ``lost_steps`` fixes."""
         confirmed = self._agreed >= self.lost_steps  # only asked when set
         return not confirmed or self.max_jump_m is None or jump <= self.max_jump_m
+
+
+def _as_prior(prior, predicted: Gaussian):
+    """A site as the Gaussian measurement the chain's GPS factors take
+    (None where it gains nothing); other priors as they are."""
+    if isinstance(prior, InformationSite):
+        return prior.as_position_prior(predicted)
+    return prior
 
 
 def _hypotheses(prior: PositionPrior | MixturePrior) -> list[PositionPrior]:

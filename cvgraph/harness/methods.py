@@ -116,9 +116,9 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
     model = MODELS[model_name](cfg)
     if estimator == "pf":
         return pf.ParticleFilter.from_config(cfg.filter, amap, model, rng)
+    if model_name == "capf" and cfg.graph.capf_site == "filter":
+        model = capf_filter_site(cfg, amap, model, rng)
     if estimator == "imu":
-        # capf rides on the IMU chain as its grid site: the filter site's
-        # filter would need the velocity odometry an IMU method does not use.
         noise = ImuNoise.from_config(cfg.imu)
         return ImuGraph(
             model,
@@ -129,8 +129,6 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
             window_steps=cfg.imu.window_steps,
             max_jump_m=cfg.imu.reanchor_max_m,
         )
-    if model_name == "capf" and cfg.graph.capf_site == "filter":
-        model = capf_filter_site(cfg, amap, model, rng)
     return FactorGraphLocalizer.from_config(
         cfg.graph, GRAPH_MODES[estimator], step_s, cfg.ppf, model, amap
     )

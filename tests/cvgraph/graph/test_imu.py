@@ -67,11 +67,14 @@ class AtFix:
         return (self.fix,)
 
 
-def _straight_drive(est, evidence_at, start_off=(0.0, 0.0), start_sigma=1.0):
+def _straight_drive(
+    est, evidence_at, start_off=(0.0, 0.0), start_sigma=1.0, odometry_after=1.0
+):
     """10 s north-east at 10 m/s, images at 5 Hz, IMU at 100 Hz, no noise (a
     level body moving at constant velocity feels gravity alone), through
     ``est`` started ``start_off`` m from the truth with ``evidence_at(truth)``
-    per image; its errors in metres."""
+    per image; its errors in metres. The velocity odometry's increments after
+    the first are ``odometry_after`` times the true ones."""
     heading = np.pi / 4
     t_img = np.arange(51) * 0.2
     truth = 10.0 * t_img[:, None] * [np.cos(heading), np.sin(heading)]
@@ -85,7 +88,8 @@ def _straight_drive(est, evidence_at, start_off=(0.0, 0.0), start_sigma=1.0):
         seg = pf.ImuSegment(
             t_img[i - 1], t_img[i], t_imu[lo:hi], acc[lo:hi], gyro[lo:hi]
         )
-        motion = pf.ImuMotion.of(pf.Motion.isotropic(truth[i] - truth[i - 1], 0.1), seg)
+        delta = (truth[i] - truth[i - 1]) * (1.0 if i == 1 else odometry_after)
+        motion = pf.ImuMotion.of(pf.Motion.isotropic(delta, 0.1), seg)
         beliefs.append(est.step(motion, evidence_at(truth[i])))
     return np.linalg.norm(np.array([b.mean for b in beliefs]) - truth, axis=1)
 
@@ -119,25 +123,61 @@ def test_the_imu_method_recovers_a_straight_noise_free_drive():
     assert err.max() < 0.25 and err.mean() < 0.1
 
 
-def test_the_imu_method_follows_the_compare_all_evidence():
-    # Aerial images every 2 m around the drive, each described by its own
-    # geotag, and the query by the truth: the compare-all likelihood peaks
-    # at the truth. Started 3 m off (σ 4 m), the grid sites pull the chain in.
+def _tiles_every_2_m():
     g = np.arange(-10.0, 81.0, 2.0)
     tiles = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
-    amap = pf.AerialMap(tiles, tiles)
-    est = ImuGraph(pf.CAPF(), ImuNoise(gravity=9.81, gyro_bias_prior=1e-3), amap)
+    return pf.AerialMap(tiles, tiles)
+
+
+@pytest.mark.parametrize("site", ["grid", "filter"])
+def test_the_imu_method_follows_the_compare_all_evidence(site):
+    # Aerial images every 2 m around the drive, each described by its own
+    # geotag, and the query by the truth: the compare-all likelihood peaks
+    # at the truth. Started 3 m off (σ 4 m), the sites pull the chain in.
+    amap = _tiles_every_2_m()
+    model = pf.CAPF()
+    if site == "filter":
+        model = pf.FilterSite(pf.ParticleFilter(amap, model, 500, rng=0))
+    est = ImuGraph(model, ImuNoise(gravity=9.81, gyro_bias_prior=1e-3), amap)
     err = _straight_drive(
         est, lambda xy: pf.DescriptorEvidence(amap, xy), (3.0, -3.0), 4.0
     )
     assert err[0] > 4.0 and err[-10:].max() < 1.0
 
 
+def test_the_imu_methods_filter_site_moves_by_the_imu_not_the_odometry():
+    # The velocity odometry says the car stopped after its first increment;
+    # the IMU says it goes on at 10 m/s. The site's filter moves as the IMU
+    # predicts, so it and the chain stay on the truth (a filter moved by the
+    # odometry would be left behind by 2 m a step, 98 m at the end).
+    amap = _tiles_every_2_m()
+    site = pf.FilterSite(pf.ParticleFilter(amap, pf.CAPF(), 500, rng=0))
+    est = ImuGraph(site, ImuNoise(gravity=9.81, gyro_bias_prior=1e-3), amap)
+    err = _straight_drive(
+        est, lambda xy: pf.DescriptorEvidence(amap, xy), odometry_after=0.0
+    )
+    truth_end = 10.0 * 10.0 * np.array([np.cos(np.pi / 4), np.sin(np.pi / 4)])
+    assert np.linalg.norm(site.filt.estimate().mean - truth_end) < 1.5
+    assert err.max() < 1.5
+
+
+def test_the_imu_localizer_predicts_where_its_next_key_starts():
+    # A level body at 10 m/s east, noise-free: the prediction 0.2 s on is 2 m
+    # east, and it is where step() then puts the key without a fix.
+    loc = ImuLocalizer(ImuNoise(gravity=9.81))
+    loc.start(0.0, np.zeros(3), np.eye(3) * 0.01, np.array([10.0, 0.0, 0.0]), 0.0, 0.01)
+    t_imu = np.arange(0.0, 0.2, 0.01)
+    acc = np.tile([0.0, 0.0, 9.81], (len(t_imu), 1))
+    gyro = np.zeros((len(t_imu), 3))
+    ahead = loc.predict(0.2, t_imu, acc, gyro)
+    np.testing.assert_allclose(ahead, [2.0, 0.0], atol=1e-6)
+    belief = loc.step(0.2, t_imu, acc, gyro)
+    np.testing.assert_allclose(belief.mean, ahead, atol=1e-3)
+
+
 def test_the_imu_method_needs_the_imu_and_position_priors():
-    amap = pf.AerialMap(np.zeros((1, 2)), np.zeros((1, 2)))
-    site = pf.FilterSite(pf.ParticleFilter(amap, pf.CAPF(), n_particles=10))
     with pytest.raises(CvgraphError, match="models with position priors"):
-        ImuGraph(site)
+        ImuGraph(pf.CAPF().log_likelihood)
     est = ImuGraph(pf.RobustFix())
     est.start(pf.Gaussian.isotropic([0.0, 0.0], 1.0))
     with pytest.raises(CvgraphError, match="needs the drive's IMU"):

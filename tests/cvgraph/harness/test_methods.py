@@ -77,14 +77,14 @@ def test_the_graphs_compare_all_prior_is_chosen_by_config():
         )
 
 
-def test_the_imu_graph_takes_capf_on_its_grid_site():
-    # The filter site's filter would need velocity odometry, which an IMU
-    # method does not use: imu:capf is the compare-all grid site.
-    cfg = load_config()
-    assert cfg.graph.capf_site == "filter"
+@pytest.mark.parametrize("site", ["filter", "grid"])
+def test_the_imu_graph_takes_capf_on_the_configured_site(site):
+    # As the velocity graphs do: a filter site by default (its filter moved
+    # by the IMU's predictions), the compare-all grid site on request.
+    cfg = load_config(None, [f"graph.capf_site={site}"])
     amap = pf.AerialMap(np.zeros((1, 2)), np.zeros((1, 2)))
     est = methods.build("imu:capf", cfg, amap, np.random.default_rng(0), 0.2)
-    assert isinstance(est.model, pf.CAPF)
+    assert isinstance(est.model, pf.FilterSite if site == "filter" else pf.CAPF)
 
 
 @pytest.mark.parametrize("bad", ["ekf", "pf:gps", "ekf:capf", "pf"])
