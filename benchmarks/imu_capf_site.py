@@ -4,8 +4,22 @@ grid``) against the filter site (``graph.capf_site: filter``, the default),
 whose ``pf:capf`` filter beside the chain moves by the displacement the IMU
 predicts for each key, spread by the odometry's covariance plus the chain's
 velocity covariance × dt², and whose site is taken against the IMU's
-prediction; ``isam2:capf`` (the velocity graph's filter site) and
-``imu:fix`` for reference.
+prediction; the filter following the chain, a fix relocaliser (the same
+evidence's mean-shift fix under the graph's kernel) decides when the pair
+is lost and re-anchors both, with no jump bound. ``isam2:capf`` (the
+velocity graph's filter site) and ``imu:fix`` for reference.
+
+Development (city seed 0, default city, 5 runs; error m complete / test,
+NEES ≤ 5.99 share): the grid site 6.76 / 51.23 (0.64 / 0.27); the filter
+site moved by the IMU, spread by the odometry's covariance alone, 4.30 /
+48.76 (0.97 / 0.72), one test run lost from step 45 (a 30° start heading
+from the first increment, kept by chain and filter together); with the
+velocity spread 4.24 / 48.22 (0.97 / 0.74); with the relocaliser and the
+re-anchor bound (50 m) 4.24 / 48.22 (every jump refused: the chain had
+agreed with its first 35 fixes); unbounded for a site 4.24 / 7.49 (0.97 /
+0.92), ±3σ worse axis 0.99 / 0.96. A restart 10 steps in with the latest
+increments' heading (no relocaliser) 3.96 / 54.83: it mended that run and
+lost another (not kept).
 
     CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/imu_capf_site.py \\
         --regime default --seeds 7 --nees

@@ -69,6 +69,11 @@ class ImuGraph:
     velocity covariance × dt² (a tight cloud that merely follows a chain
     with a wrong velocity could never pull it back), and its site, turned
     into a Gaussian measurement, is taken against the IMU's prediction.
+    Such a filter follows the chain, so the two never disagree: the lost
+    test weighs the ``relocaliser``'s fixes from the same evidence instead
+    (none: never lost), a re-anchor restarts the filter at the fix too, and
+    the jump bound does not hold (the chain took none of the fixes it agreed
+    with; a wrong start heading carries chain and filter off together).
     ``window_steps`` is the localizer's (``imu.window_steps``).
     """
 
@@ -84,6 +89,7 @@ class ImuGraph:
         kernel_by: str = "fix",
         window_steps: int | None = None,
         max_jump_m: float | None = None,
+        relocaliser=None,
     ) -> None:
         if not callable(getattr(model, "priors", None)):
             raise CvgraphError(
@@ -102,6 +108,7 @@ class ImuGraph:
         if max_jump_m is not None:
             max_jump_m = positive(max_jump_m, "imu.reanchor_max_m")
         self.max_jump_m = max_jump_m
+        self.relocaliser = relocaliser
         self._loc: ImuLocalizer | None = None
 
     def start(self, prior: Gaussian) -> Belief:
@@ -157,7 +164,7 @@ class ImuGraph:
             priors = [p for p in priors if p is not None]
             if self.kernel_by == "innovation":
                 priors = [widened(p, predicted.cov) for p in priors]
-            candidates = _hypotheses(priors[0]) if priors else []
+            candidates = self._candidates(priors, evidence, predicted)
             if self._lost(candidates, predicted):
                 latest = candidates[0]
                 jump = float(np.linalg.norm(latest.mean - predicted.mean))
@@ -166,12 +173,26 @@ class ImuGraph:
                     self.reanchor_jumps.append(jump)
                     self._off, self._agreed = [], 0
                     self._begin(seg, latest.mean, latest.cov, self._recent, motion.cov)
+                    if self._site:  # the site's filter starts there too
+                        self.model.started(Gaussian(latest.mean, latest.cov))
+                        priors = []
                 else:
                     self.refused_jumps.append(jump)
         self._last = self._loc.step(
             seg.t1, seg.t, seg.acc, seg.gyro, priors=tuple(priors)
         )
         return self._last
+
+    def _candidates(self, priors, evidence, predicted) -> list[PositionPrior]:
+        """What the lost test weighs: this step's prior as its hypotheses, or
+        for a filter site, whose filter follows the chain and so never
+        disagrees with it, the ``relocaliser``'s fix from the same evidence."""
+        if self._site:
+            if self.relocaliser is None:
+                return []
+            answer = self.relocaliser.priors(evidence, self.aerial_map, predicted)
+            priors = answer.priors
+        return _hypotheses(priors[0]) if priors else []
 
     def _lost(self, candidates: list[PositionPrior], predicted: Gaussian) -> bool:
         """Whether the last ``lost_steps`` fixes disagree with the estimate and
@@ -202,8 +223,9 @@ class ImuGraph:
 
     def _may_jump(self, jump: float) -> bool:
         """Whether a re-anchor ``jump`` m away is plausible: any distance for a
-        chain that has not yet agreed with ``lost_steps`` fixes."""
-        confirmed = self._agreed >= self.lost_steps  # only asked when set
+        chain that has not yet agreed with ``lost_steps`` fixes, or for a
+        filter site's chain, which never took the fixes it agreed with."""
+        confirmed = self._agreed >= self.lost_steps and not self._site
         return not confirmed or self.max_jump_m is None or jump <= self.max_jump_m
 
 

@@ -94,24 +94,24 @@ def _straight_drive(
     return np.linalg.norm(np.array([b.mean for b in beliefs]) - truth, axis=1)
 
 
-def _east_drive(est, start_off, fix_at):
+def _east_drive(est, start_off, fix_at, evidence=AtFix):
     """12 s east at 10 m/s, noise-free IMU, through ``est`` started ``start_off``
-    m from the truth (σ 0.5 m), with a fix at ``fix_at(i, truth_i)`` per
-    image; the truth and the last belief."""
+    m from the truth (σ 0.5 m), with ``evidence(fix_at(i, truth_i))`` per
+    image (a fix there); the truth and the last belief."""
     t_img = np.arange(61) * 0.2
     truth = 10.0 * t_img[:, None] * [1.0, 0.0]
     t_imu = np.arange(0.0, 12.0, 0.01)
     acc = np.tile([0.0, 0.0, 9.81], (len(t_imu), 1))
     gyro = np.zeros((len(t_imu), 3))
     est.start(pf.Gaussian.isotropic(truth[0] + start_off, 0.5))
-    est.step(None, AtFix(fix_at(0, truth[0])))
+    est.step(None, evidence(fix_at(0, truth[0])))
     for i in range(1, len(t_img)):
         lo, hi = np.searchsorted(t_imu, [t_img[i - 1], t_img[i]])
         seg = pf.ImuSegment(
             t_img[i - 1], t_img[i], t_imu[lo:hi], acc[lo:hi], gyro[lo:hi]
         )
         motion = pf.ImuMotion.of(pf.Motion.isotropic(truth[i] - truth[i - 1], 0.1), seg)
-        belief = est.step(motion, AtFix(fix_at(i, truth[i])))
+        belief = est.step(motion, evidence(fix_at(i, truth[i])))
     return truth, belief
 
 
@@ -197,6 +197,71 @@ def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree(lost_steps):
     else:
         assert est.reanchors == 1
         assert np.linalg.norm(belief.mean - truth[-1]) < 2.0
+
+
+def _site_chain(max_jump_m=50.0, relocate=True):
+    """An IMU chain with a compare-all filter site over 2-m tiles around the
+    east drive (each tile described by its geotag), and a fix relocaliser."""
+    g = np.arange(-10.0, 131.0, 2.0)
+    tiles = np.stack(np.meshgrid(g, g[:51]), axis=-1).reshape(-1, 2)
+    amap = pf.AerialMap(tiles, tiles)
+    site = pf.FilterSite(pf.ParticleFilter(amap, pf.CAPF(), 500, rng=0))
+    relocaliser = pf.RobustFix(FixModel(correlation_steps=1.0)) if relocate else None
+    est = ImuGraph(
+        site,
+        ImuNoise(gravity=9.81),
+        amap,
+        max_jump_m=max_jump_m,
+        relocaliser=relocaliser,
+    )
+    return est, site, amap
+
+
+@pytest.mark.parametrize("relocate", [True, False])
+def test_a_filter_sites_chain_that_is_off_re_anchors_with_its_filter(relocate):
+    # Started 80 m off with a confident prior, the site's filter beside the
+    # chain: both are off, so they agree, and the compare-all evidence is
+    # flat that far out. The relocaliser's fixes (the same evidence's
+    # mean-shift clusters, here at the truth) find the pair lost, and both
+    # restart there; without one nothing tells them.
+    est, site, amap = _site_chain(relocate=relocate)
+    truth, belief = _east_drive(
+        est, [0.0, 80.0], lambda i, xy: xy, lambda xy: pf.DescriptorEvidence(amap, xy)
+    )
+    if not relocate:  # the compare-all pull alone: still 18 m off after 12 s
+        assert est.reanchors == 0 and np.linalg.norm(belief.mean - truth[-1]) > 10.0
+        return
+    assert est.reanchors == 1 and est.reanchor_jumps[0] > 50.0
+    assert np.linalg.norm(belief.mean - truth[-1]) < 2.0
+    assert np.linalg.norm(site.filt.estimate().mean - truth[-1]) < 2.0
+
+
+class _ComparedAt(pf.DescriptorEvidence):
+    """Compare-all evidence at the query's place, its one cluster at ``fix``."""
+
+    def __init__(self, amap, query, fix):
+        super().__init__(amap, np.asarray(query, float))
+        self._fix = AtFix(fix).fix
+
+    def fixes(self, k, bandwidth):
+        return (self._fix,)
+
+
+def test_a_filter_sites_chain_follows_a_long_run_of_agreeing_fixes_anywhere():
+    # The parallel-street run of the next test, a site's chain: it took none
+    # of the fixes it agreed with, so the jump bound does not hold it and it
+    # re-anchors where 25 agreeing fixes put it (the price of recovering a
+    # chain that drifted off with its filter, as a wrong start heading can).
+    est, _, amap = _site_chain(max_jump_m=100.0)
+    north = np.array([0.0, 300.0])
+    _east_drive(
+        est,
+        [0.0, 0.0],
+        lambda i, xy: (xy, xy + north if i > 30 else xy),
+        lambda pair: _ComparedAt(amap, *pair),
+    )
+    assert est.reanchors == 1
+    assert est.reanchor_jumps[0] == pytest.approx(300.0, abs=5.0)
 
 
 @pytest.mark.parametrize("max_jump_m", [100.0, None])
