@@ -14,9 +14,9 @@ NEES ≤ 5.99 share): the grid site 6.76 / 51.23 (0.64 / 0.27); the filter
 site moved by the IMU, spread by the odometry's covariance alone, 4.30 /
 48.76 (0.97 / 0.72), one test run lost from step 45 (a 30° start heading
 from the first increment, kept by chain and filter together); with the
-velocity spread 4.24 / 48.22 (0.97 / 0.74); with the relocaliser and the
-re-anchor bound (50 m) 4.24 / 48.22 (every jump refused: the chain had
-agreed with its first 35 fixes); unbounded for a site 4.24 / 7.49 (0.97 /
+velocity spread 4.24 / 48.22 (0.97 / 0.74); with the relocaliser but the
+re-anchor bound (50 m) that run still lost (677 jumps of 76–130 m refused:
+the chain had agreed with its first 35 fixes); unbounded for a site 4.24 / 7.49 (0.97 /
 0.92), ±3σ worse axis 0.99 / 0.96. A restart 10 steps in with the latest
 increments' heading (no relocaliser) 3.96 / 54.83: it mended that run and
 lost another (not kept).
