@@ -27,7 +27,7 @@ lost another (not kept).
 
 from __future__ import annotations
 
-from _regimes import error_table, grid_site_method, study_parser
+from _regimes import error_table, grid_site_method, imu_method, study_parser
 
 from cvgraph.harness import methods
 
@@ -35,9 +35,22 @@ from cvgraph.harness import methods
 def main() -> None:
     ap = study_parser(__doc__, "7", "default")
     ap.add_argument("--nees", action="store_true", help="also NEES and ±3σ shares")
+    ap.add_argument(
+        "--unbounded-after",
+        default="",
+        help="comma list of imu.site_unbounded_after values (None: never) to "
+        "add as imu:capf-afterN columns",
+    )
     args = ap.parse_args()
     methods.register("imu:capf-grid", grid_site_method("imu"), timed=True)
     names = ["imu:capf", "imu:capf-grid", "isam2:capf", "imu:fix"]
+    for v in filter(None, args.unbounded_after.split(",")):
+        after = None if v == "None" else int(v)
+        name = f"imu:capf-after{v}"
+        methods.register(
+            name, imu_method("capf", site_unbounded_after=after), timed=True
+        )
+        names.append(name)
     error_table(names, args.regime, args.seeds, nees=args.nees, ms=True)
 
 

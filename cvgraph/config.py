@@ -219,6 +219,10 @@ class ImuConfig:
     # Restart iSAM2 every this many keys from the newest key's joint marginal
     # (None: hold the whole drive, its step cost growing; imu.ImuLocalizer).
     window_steps: int | None = 50
+    # A filter site's chain (imu:capf) may jump beyond reanchor_max_m once
+    # its relocaliser's fixes have found it lost this many steps in a row
+    # (None: never; 0: at once; ImuGraph).
+    site_unbounded_after: int | None = 0
 
 
 @dataclass

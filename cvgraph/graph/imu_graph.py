@@ -90,6 +90,7 @@ class ImuGraph:
         window_steps: int | None = None,
         max_jump_m: float | None = None,
         relocaliser=None,
+        site_unbounded_after: int | None = None,
     ) -> None:
         if not callable(getattr(model, "priors", None)):
             raise CvgraphError(
@@ -109,6 +110,7 @@ class ImuGraph:
             max_jump_m = positive(max_jump_m, "imu.reanchor_max_m")
         self.max_jump_m = max_jump_m
         self.relocaliser = relocaliser
+        self.site_unbounded_after = site_unbounded_after
         self._loc: ImuLocalizer | None = None
 
     def start(self, prior: Gaussian) -> Belief:
@@ -121,6 +123,7 @@ class ImuGraph:
         self.reanchor_jumps: list[float] = []
         self.refused_jumps: list[float] = []
         self._agreed = 0  # fixes inside the gate since the chain (re)started
+        self._refused_run = 0  # re-anchors refused in a row
         if self._site:
             self.model.started(prior)
         return self._last
@@ -165,13 +168,15 @@ class ImuGraph:
             if self.kernel_by == "innovation":
                 priors = [widened(p, predicted.cov) for p in priors]
             candidates = self._candidates(priors, evidence, predicted)
-            if self._lost(candidates, predicted):
+            lost = self._lost(candidates, predicted)
+            self._refused_run = self._refused_run + 1 if lost else 0
+            if lost:
                 latest = candidates[0]
                 jump = float(np.linalg.norm(latest.mean - predicted.mean))
                 if self._may_jump(jump):
                     self.reanchors += 1
                     self.reanchor_jumps.append(jump)
-                    self._off, self._agreed = [], 0
+                    self._off, self._agreed, self._refused_run = [], 0, 0
                     self._begin(seg, latest.mean, latest.cov, self._recent, motion.cov)
                     if self._site:  # the site's filter starts there too
                         self.model.started(Gaussian(latest.mean, latest.cov))
@@ -224,8 +229,12 @@ class ImuGraph:
     def _may_jump(self, jump: float) -> bool:
         """Whether a re-anchor ``jump`` m away is plausible: any distance for a
         chain that has not yet agreed with ``lost_steps`` fixes, or for a
-        filter site's chain, which never took the fixes it agreed with."""
-        confirmed = self._agreed >= self.lost_steps and not self._site
+        filter site's chain, which never took the fixes it agreed with, once
+        the fixes have found it lost ``site_unbounded_after`` steps in a row."""
+        confirmed = self._agreed >= self.lost_steps
+        after = self.site_unbounded_after
+        if self._site and after is not None and self._refused_run > after:
+            confirmed = False
         return not confirmed or self.max_jump_m is None or jump <= self.max_jump_m
 
 

@@ -199,7 +199,7 @@ def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree(lost_steps):
         assert np.linalg.norm(belief.mean - truth[-1]) < 2.0
 
 
-def _site_chain(max_jump_m=50.0, relocate=True):
+def _site_chain(max_jump_m=50.0, relocate=True, unbounded_after=0):
     """An IMU chain with a compare-all filter site over 2-m tiles around the
     east drive (each tile described by its geotag), and a fix relocaliser."""
     g = np.arange(-10.0, 131.0, 2.0)
@@ -213,6 +213,7 @@ def _site_chain(max_jump_m=50.0, relocate=True):
         amap,
         max_jump_m=max_jump_m,
         relocaliser=relocaliser,
+        site_unbounded_after=unbounded_after,
     )
     return est, site, amap
 
@@ -247,12 +248,16 @@ class _ComparedAt(pf.DescriptorEvidence):
         return (self._fix,)
 
 
-def test_a_filter_sites_chain_follows_a_long_run_of_agreeing_fixes_anywhere():
+@pytest.mark.parametrize("unbounded_after", [0, 10, None])
+def test_a_filter_sites_chain_jumps_when_the_fixes_have_disagreed_long(
+    unbounded_after,
+):
     # The parallel-street run of the next test, a site's chain: it took none
-    # of the fixes it agreed with, so the jump bound does not hold it and it
-    # re-anchors where 25 agreeing fixes put it (the price of recovering a
-    # chain that drifted off with its filter, as a wrong start heading can).
-    est, _, amap = _site_chain(max_jump_m=100.0)
+    # of the fixes it agreed with, so the jump bound holds it only until the
+    # fixes have found it lost ``unbounded_after`` steps in a row — after 25
+    # agreeing wrong fixes, 6 more here (a chain that drifted off with its
+    # filter, as a wrong start heading can make it, must be let go).
+    est, _, amap = _site_chain(max_jump_m=100.0, unbounded_after=unbounded_after)
     north = np.array([0.0, 300.0])
     _east_drive(
         est,
@@ -260,8 +265,11 @@ def test_a_filter_sites_chain_follows_a_long_run_of_agreeing_fixes_anywhere():
         lambda i, xy: (xy, xy + north if i > 30 else xy),
         lambda pair: _ComparedAt(amap, *pair),
     )
-    assert est.reanchors == 1
-    assert est.reanchor_jumps[0] == pytest.approx(300.0, abs=5.0)
+    if unbounded_after == 0:
+        assert est.reanchors == 1
+        assert est.reanchor_jumps[0] == pytest.approx(300.0, abs=5.0)
+    else:
+        assert est.reanchors == 0 and len(est.refused_jumps) == 6
 
 
 @pytest.mark.parametrize("max_jump_m", [100.0, None])
