@@ -204,24 +204,19 @@ class ImuConfig:
     # image step (m; see cvgraph.graph.vehicle.nhc_factor).
     level_sigma: float | None = 0.02
     nhc_sigma: float | None = 0.1
-    # Every key's height the start's, to this σ (m): a drive on a plane.
-    plane_sigma: float | None = None
-    # Re-anchor after this many fixes beyond the kernel's gate that agree with
-    # each other (None: never; see cvgraph.graph.imu.ImuGraph).
+    plane_sigma: float | None = None  # every key's height the start's, to this σ (m)
+    # Re-anchor after this many agreeing fixes beyond the gate (None: never).
     reanchor_steps: int | None = 25
     # A chain that agreed with reanchor_steps fixes re-anchors no further than
     # this (m; None: any), lest wrong fixes along another street carry it off:
     # set it below your city's smallest block (synthcity's ≥ 55 m; imu_graph).
     reanchor_max_m: float | None = 50.0
-    # What a fix's kernel judges its disagreement by: "fix" (its covariance) or
-    # "innovation" (its covariance plus the prediction's; ImuGraph).
-    kernel_by: str = "fix"
+    kernel_by: str = "fix"  # a fix judged by its covariance, or "innovation"
     # Restart iSAM2 every this many keys from the newest key's joint marginal
     # (None: hold the whole drive, its step cost growing; imu.ImuLocalizer).
     window_steps: int | None = 50
-    # A filter site's chain (imu:capf) may jump beyond reanchor_max_m once
-    # its relocaliser's fixes have found it lost this many steps in a row
-    # (None: never; 0: at once; ImuGraph).
+    # imu:capf's chain jumps beyond reanchor_max_m once found lost this many
+    # steps in a row (None: never; ImuGraph).
     site_unbounded_after: int | None = 0
 
 
