@@ -6,8 +6,10 @@ predicts for each key, spread by the odometry's covariance plus the chain's
 velocity covariance × dt², and whose site is taken against the IMU's
 prediction; the filter following the chain, a fix relocaliser (the same
 evidence's mean-shift fix under the graph's kernel) decides when the pair
-is lost and re-anchors both, with no jump bound. ``isam2:capf`` (the
-velocity graph's filter site) and ``imu:fix`` for reference.
+is lost and re-anchors both, a site's chain bounded by its own
+``imu.site_reanchor_max_m`` (200 m) rather than the fix chains' 50 m.
+``isam2:capf`` (the velocity graph's filter site) and ``imu:fix`` for
+reference.
 
 Development (city seed 0, default city, 5 runs; error m complete / test,
 NEES ≤ 5.99 share): the grid site 6.76 / 51.23 (0.64 / 0.27); the filter
@@ -20,6 +22,15 @@ the chain had agreed with its first 35 fixes); unbounded for a site 4.24 / 7.49 
 0.92), ±3σ worse axis 0.99 / 0.96. A restart 10 steps in with the latest
 increments' heading (no relocaliser) 3.96 / 54.83: it mended that run and
 lost another (not kept).
+
+The site's bound, development seed 7 (known start, 5 runs, complete / test,
+NEES share): first as "unbounded once found lost N steps in a row", on the
+repetitive city N = 0 / 25 / 50 / 100 / never 3.11 / 13.01 (1.00 / 0.84),
+3.09 / 13.62, 3.21 / 28.13, 3.17 / 134.12, 3.14 / 43.62; then as a bound of
+its own (``--site-bounds``), repetitive 100 / 200 / 400 m 3.13 / 36.60
+(1.00 / 0.67), 3.17 / 8.37 (1.00 / 0.92), 3.16 / 12.01 (1.00 / 0.87), and
+the default city 100 / 200 / 400 / none 3.36 / 8.54, 3.31 / 8.80, 3.46 /
+8.18, 3.40 / 8.27 (NEES 0.93–0.94 on the test drive): 200 m it is.
 
     CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/imu_capf_site.py \\
         --regime default --seeds 7 --nees
@@ -36,19 +47,19 @@ def main() -> None:
     ap = study_parser(__doc__, "7", "default")
     ap.add_argument("--nees", action="store_true", help="also NEES and ±3σ shares")
     ap.add_argument(
-        "--unbounded-after",
+        "--site-bounds",
         default="",
-        help="comma list of imu.site_unbounded_after values (None: never) to "
-        "add as imu:capf-afterN columns",
+        help="comma list of imu.site_reanchor_max_m values (None: unbounded) "
+        "to add as imu:capf-siteN columns",
     )
     args = ap.parse_args()
     methods.register("imu:capf-grid", grid_site_method("imu"), timed=True)
     names = ["imu:capf", "imu:capf-grid", "isam2:capf", "imu:fix"]
-    for v in filter(None, args.unbounded_after.split(",")):
-        after = None if v == "None" else int(v)
-        name = f"imu:capf-after{v}"
+    for v in filter(None, args.site_bounds.split(",")):
+        bound = None if v == "None" else float(v)
+        name = f"imu:capf-site{v}"
         methods.register(
-            name, imu_method("capf", site_unbounded_after=after), timed=True
+            name, imu_method("capf", site_reanchor_max_m=bound), timed=True
         )
         names.append(name)
     error_table(names, args.regime, args.seeds, nees=args.nees, ms=True)

@@ -215,9 +215,8 @@ class ImuConfig:
     # Restart iSAM2 every this many keys from the newest key's joint marginal
     # (None: hold the whole drive, its step cost growing; imu.ImuLocalizer).
     window_steps: int | None = 50
-    # imu:capf's chain jumps beyond reanchor_max_m once found lost this many
-    # steps in a row (None: never; ImuGraph).
-    site_unbounded_after: int | None = 0
+    # reanchor_max_m for imu:capf's chain, which drifts with its filter (ImuGraph)
+    site_reanchor_max_m: float | None = 200.0
 
 
 @dataclass

@@ -72,8 +72,8 @@ class ImuGraph:
     Such a filter follows the chain, so the two never disagree: the lost
     test weighs the ``relocaliser``'s fixes from the same evidence instead
     (none: never lost), a re-anchor restarts the filter at the fix too, and
-    the jump bound does not hold (the chain took none of the fixes it agreed
-    with; a wrong start heading carries chain and filter off together).
+    its jump bound is ``site_max_jump_m`` (a wrong start heading carries
+    chain and filter off together, by more than ``max_jump_m``).
     ``window_steps`` is the localizer's (``imu.window_steps``).
     """
 
@@ -90,7 +90,7 @@ class ImuGraph:
         window_steps: int | None = None,
         max_jump_m: float | None = None,
         relocaliser=None,
-        site_unbounded_after: int | None = None,
+        site_max_jump_m: float | None = None,
     ) -> None:
         if not callable(getattr(model, "priors", None)):
             raise CvgraphError(
@@ -110,7 +110,9 @@ class ImuGraph:
             max_jump_m = positive(max_jump_m, "imu.reanchor_max_m")
         self.max_jump_m = max_jump_m
         self.relocaliser = relocaliser
-        self.site_unbounded_after = site_unbounded_after
+        if site_max_jump_m is not None:
+            site_max_jump_m = positive(site_max_jump_m, "imu.site_reanchor_max_m")
+        self.site_max_jump_m = site_max_jump_m
         self._loc: ImuLocalizer | None = None
 
     def start(self, prior: Gaussian) -> Belief:
@@ -123,7 +125,6 @@ class ImuGraph:
         self.reanchor_jumps: list[float] = []
         self.refused_jumps: list[float] = []
         self._agreed = 0  # fixes inside the gate since the chain (re)started
-        self._refused_run = 0  # re-anchors refused in a row
         if self._site:
             self.model.started(prior)
         return self._last
@@ -168,15 +169,13 @@ class ImuGraph:
             if self.kernel_by == "innovation":
                 priors = [widened(p, predicted.cov) for p in priors]
             candidates = self._candidates(priors, evidence, predicted)
-            lost = self._lost(candidates, predicted)
-            self._refused_run = self._refused_run + 1 if lost else 0
-            if lost:
+            if self._lost(candidates, predicted):
                 latest = candidates[0]
                 jump = float(np.linalg.norm(latest.mean - predicted.mean))
                 if self._may_jump(jump):
                     self.reanchors += 1
                     self.reanchor_jumps.append(jump)
-                    self._off, self._agreed, self._refused_run = [], 0, 0
+                    self._off, self._agreed = [], 0
                     self._begin(seg, latest.mean, latest.cov, self._recent, motion.cov)
                     if self._site:  # the site's filter starts there too
                         self.model.started(Gaussian(latest.mean, latest.cov))
@@ -228,14 +227,14 @@ class ImuGraph:
 
     def _may_jump(self, jump: float) -> bool:
         """Whether a re-anchor ``jump`` m away is plausible: any distance for a
-        chain that has not yet agreed with ``lost_steps`` fixes, or for a
-        filter site's chain, which never took the fixes it agreed with, once
-        the fixes have found it lost ``site_unbounded_after`` steps in a row."""
-        confirmed = self._agreed >= self.lost_steps
-        after = self.site_unbounded_after
-        if self._site and after is not None and self._refused_run > after:
-            confirmed = False
-        return not confirmed or self.max_jump_m is None or jump <= self.max_jump_m
+        chain that has not yet agreed with ``lost_steps`` fixes, else at most
+        ``max_jump_m`` — or for a filter site's chain ``site_max_jump_m``: it
+        took none of the fixes it agreed with and drifts with its filter
+        further than fixes let a chain be pulled (None: any distance)."""
+        if self.lost_steps is None or self._agreed < self.lost_steps:
+            return True
+        bound = self.site_max_jump_m if self._site else self.max_jump_m
+        return bound is None or jump <= bound
 
 
 def _as_prior(prior, predicted: Gaussian):

@@ -199,7 +199,7 @@ def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree(lost_steps):
         assert np.linalg.norm(belief.mean - truth[-1]) < 2.0
 
 
-def _site_chain(max_jump_m=50.0, relocate=True, unbounded_after=0):
+def _site_chain(max_jump_m=50.0, relocate=True, site_max_jump_m=None):
     """An IMU chain with a compare-all filter site over 2-m tiles around the
     east drive (each tile described by its geotag), and a fix relocaliser."""
     g = np.arange(-10.0, 131.0, 2.0)
@@ -213,7 +213,7 @@ def _site_chain(max_jump_m=50.0, relocate=True, unbounded_after=0):
         amap,
         max_jump_m=max_jump_m,
         relocaliser=relocaliser,
-        site_unbounded_after=unbounded_after,
+        site_max_jump_m=site_max_jump_m,
     )
     return est, site, amap
 
@@ -248,16 +248,13 @@ class _ComparedAt(pf.DescriptorEvidence):
         return (self._fix,)
 
 
-@pytest.mark.parametrize("unbounded_after", [0, 10, None])
-def test_a_filter_sites_chain_jumps_when_the_fixes_have_disagreed_long(
-    unbounded_after,
-):
-    # The parallel-street run of the next test, a site's chain: it took none
-    # of the fixes it agreed with, so the jump bound holds it only until the
-    # fixes have found it lost ``unbounded_after`` steps in a row — after 25
-    # agreeing wrong fixes, 6 more here (a chain that drifted off with its
-    # filter, as a wrong start heading can make it, must be let go).
-    est, _, amap = _site_chain(max_jump_m=100.0, unbounded_after=unbounded_after)
+@pytest.mark.parametrize("site_max_jump_m", [None, 400.0, 200.0])
+def test_a_filter_sites_chain_has_its_own_jump_bound(site_max_jump_m):
+    # The parallel-street run of the next test, a site's chain, the fix
+    # chains' bound 100 m: a site's chain drifts with its filter, so its own
+    # bound (imu.site_reanchor_max_m) decides whether it follows 25 agreeing
+    # fixes 300 m off.
+    est, _, amap = _site_chain(max_jump_m=100.0, site_max_jump_m=site_max_jump_m)
     north = np.array([0.0, 300.0])
     _east_drive(
         est,
@@ -265,7 +262,7 @@ def test_a_filter_sites_chain_jumps_when_the_fixes_have_disagreed_long(
         lambda i, xy: (xy, xy + north if i > 30 else xy),
         lambda pair: _ComparedAt(amap, *pair),
     )
-    if unbounded_after == 0:
+    if site_max_jump_m is None or site_max_jump_m > 300.0:
         assert est.reanchors == 1
         assert est.reanchor_jumps[0] == pytest.approx(300.0, abs=5.0)
     else:
