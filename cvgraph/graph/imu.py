@@ -150,6 +150,7 @@ class ImuLocalizer:
         values.insert(B(0), gtsam.imuBias.ConstantBias())
         self._isam.update(graph, values)
         self._state = gtsam.NavState(pose, v0)
+        self._ahead = None  # predict's preintegration, for step to reuse
         self._bias = gtsam.imuBias.ConstantBias()
         return self._belief()
 
@@ -166,7 +167,11 @@ class ImuLocalizer:
         """One key at ``t``: the IMU samples since the last key, a ``fix``
         (with ``fix_cov``) and ``priors``, a mixture's hypothesis chosen at the
         IMU's prediction of this key."""
-        pim, dts = self._preintegrate(t, imu_t, acc, gyro)
+        ahead, self._ahead = self._ahead, None
+        if ahead is not None and ahead[0] == t and ahead[1] is acc:
+            pim, dts = ahead[2:]  # predict integrated these very samples
+        else:
+            pim, dts = self._preintegrate(t, imu_t, acc, gyro)
         self.k += 1
         k = self.k
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
@@ -236,8 +241,10 @@ class ImuLocalizer:
     def predict(self, t: float, imu_t, acc, gyro) -> np.ndarray:
         """The position (2,) that the IMU samples since the last key predict
         for a key at ``t``, from the current estimate and bias (what ``step``
-        starts its key from)."""
-        pim, _ = self._preintegrate(t, imu_t, acc, gyro)
+        starts its key from; a ``step`` to ``t`` with these samples next
+        reuses the integration)."""
+        pim, dts = self._preintegrate(t, imu_t, acc, gyro)
+        self._ahead = (t, acc, pim, dts)
         return pim.predict(self._state, self._bias).pose().translation()[:2]
 
     def velocity_cov(self) -> np.ndarray:

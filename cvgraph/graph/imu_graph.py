@@ -164,8 +164,9 @@ class ImuGraph:
             predicted = Gaussian(ahead, predicted.cov)
         if evidence is not None and getattr(evidence, "valid", True):
             answer = self.model.priors(evidence, self.aerial_map, predicted)
-            priors = [_as_prior(p, predicted) for p in answer.priors]
-            priors = [p for p in priors if p is not None]
+            priors = [
+                q for p in answer.priors if (q := _as_prior(p, predicted)) is not None
+            ]
             if self.kernel_by == "innovation":
                 priors = [widened(p, predicted.cov) for p in priors]
             candidates = self._candidates(priors, evidence, predicted)

@@ -120,6 +120,8 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
         model = capf_filter_site(cfg, amap, model, rng)
     if estimator == "imu":
         noise = ImuNoise.from_config(cfg.imu)
+        # A filter site follows the chain: the fix model tells when both are lost.
+        site = isinstance(model, pf.FilterSite)
         return ImuGraph(
             model,
             noise,
@@ -128,7 +130,7 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
             kernel_by=cfg.imu.kernel_by,
             window_steps=cfg.imu.window_steps,
             max_jump_m=cfg.imu.reanchor_max_m,
-            relocaliser=MODELS["fix"](cfg) if model_name == "capf" else None,
+            relocaliser=MODELS["fix"](cfg) if site else None,
             site_max_jump_m=cfg.imu.site_reanchor_max_m,
         )
     return FactorGraphLocalizer.from_config(
