@@ -12,6 +12,8 @@ import dataclasses
 import hashlib
 import json
 import logging
+import os
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -168,23 +170,38 @@ def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None
             cam = GroundCamera(
                 spec["fov_deg"], spec["width"], spec["height"], cfg.camera_height
             )
-            for start in range(0, len(xy), 64):
-                sl = slice(start, start + 64)
-                for i, img in zip(
-                    ids[sl], cam.render(city, xy[sl], yaw[sl]), strict=True
-                ):
+
+            def render_chunk(rows: np.ndarray) -> int:
+                images = cam.render(city, xy[rows], yaw[rows])
+                for i, img in zip(rows, images, strict=True):
                     save(i, img)
-                bar.update(len(ids[sl]))
+                return len(rows)
+
         else:
             cam = AerialCamera(
                 spec["altitude_m"], spec["pitch_deg"], spec["fov_deg"], spec["width"]
             )
             ground = prefiltered(city.colour, cam.metres_per_px)
-            for i in ids:
-                save(i, cam.render(city, ground, geotags[i], yaw[i]))
-                bar.update(1)
+
+            def render_chunk(rows: np.ndarray) -> int:
+                for i in rows:
+                    save(i, cam.render(city, ground, geotags[i], yaw[i]))
+                return len(rows)
+
+        # Every image depends on its pose alone, so threads change only the
+        # order of the writes (the ray marcher and numpy's large operations
+        # release the GIL).
+        chunks = [ids[s : s + 64] for s in range(0, len(ids), 64)]
+        with ThreadPoolExecutor(render_threads()) as pool:
+            for done in pool.map(render_chunk, chunks):
+                bar.update(done)
         bar.close()
         record_checksums(tmp)
+
+
+def render_threads() -> int:
+    """Threads that render a variant: this process's cores, at most 8."""
+    return max(1, min(8, len(os.sched_getaffinity(0))))
 
 
 def exposed(img: np.ndarray, amount: float, key: list) -> np.ndarray:

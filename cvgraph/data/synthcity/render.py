@@ -10,6 +10,8 @@ the march's sampling). One ``searchsorted`` answers every ray of a batch.
 
 from __future__ import annotations
 
+import threading
+
 import cv2
 import numpy as np
 
@@ -159,7 +161,8 @@ class AerialCamera:
         that come down on roofs and ground read (``prefiltered`` for this
         camera's resolution)."""
         cam = np.array([xy[0], xy[1], self.altitude])
-        hit, ix, iy, z, along, normal = march(city.height, cam, self.rays(yaw))
+        rays = self.rays(yaw)
+        hit, ix, iy, z, along, normal = march(city.height, cam, rays)
         n = city.size
         inside = (ix >= 0) & (ix < n) & (iy >= 0) & (iy < n)
         cx, cy = np.clip(ix, 0, n - 1), np.clip(iy, 0, n - 1)
@@ -176,7 +179,7 @@ class AerialCamera:
             )
         leaf = side & (kind == TREE)
         out[leaf] = city.colour[cy[leaf], cx[leaf]] * np.float32(0.8)
-        t = np.clip(-np.arcsin(np.clip(self.rays(yaw)[:, 2], -1, 1)) / 0.8, 0, 1)
+        t = np.clip(-np.arcsin(np.clip(rays[:, 2], -1, 1)) / 0.8, 0, 1)
         sky = hit == 2
         out[sky] = SKY_HORIZON * (1 - t[sky, None]) + SKY_TOP * t[sky, None]
         img = out.reshape(self.size, self.size, 3)
@@ -243,6 +246,7 @@ def _march_kernel():
 
 
 _KERNEL = None
+_KERNEL_LOCK = threading.Lock()  # threads render at once: compile it once
 
 
 def march(height: np.ndarray, cam: np.ndarray, dirs: np.ndarray, max_dist=2000.0):
@@ -251,8 +255,9 @@ def march(height: np.ndarray, cam: np.ndarray, dirs: np.ndarray, max_dist=2000.0
     along, normal)`` — kind 0 on a top (roof or ground), 1 on a side (a facade
     at height z, ``along`` m across it, facing ``normal`` rad), 2 nothing."""
     global _KERNEL
-    if _KERNEL is None:
-        _KERNEL = _march_kernel()
+    with _KERNEL_LOCK:
+        if _KERNEL is None:
+            _KERNEL = _march_kernel()
     return _KERNEL(
         np.ascontiguousarray(height, dtype=np.float32),
         np.asarray(cam, dtype=np.float64),

@@ -45,6 +45,14 @@ def test_same_config_and_seed_give_identical_bytes(tiny_city, tmp_path):
     assert (other / "poses.csv").read_bytes() != (tiny_city / "poses.csv").read_bytes()
 
 
+def test_the_render_threads_change_no_byte(tiny_city, tmp_path, monkeypatch):
+    monkeypatch.setattr("cvgraph.data.synthcity.make.render_threads", lambda: 1)
+    one = ensure_synthcity(
+        TINY_CITY, [120, 360], [(110.0, -90.0), (50.0, -50.0)], tmp_path
+    )
+    assert _tree_hash(tiny_city) == _tree_hash(one)
+
+
 def test_generated_dataset_loads_with_the_protocol_counts(tiny_city):
     ds = load_dataset(tiny_city)
     assert len(ds.drive) == 200 and len(ds.split("test")) == 60
