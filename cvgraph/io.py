@@ -145,6 +145,17 @@ def read_yaml(path: str | Path, what: str = "") -> Any:
         raise CvgraphError(f"{name}: not valid YAML ({one_line(exc)})") from None
 
 
+def thread_map(fn: Callable[[Any], Any], items) -> list:
+    """``fn`` over ``items`` in threads, one per core (at most 8), results in
+    order: for work that releases the GIL (image codecs, numba, large numpy
+    operations)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    workers = max(1, min(8, len(os.sched_getaffinity(0))))
+    with ThreadPoolExecutor(workers) as pool:
+        return list(pool.map(fn, items))
+
+
 def one_line(exc: BaseException) -> str:
     """An exception's message on one line (YAML's span several)."""
     return " ".join(str(exc).split())

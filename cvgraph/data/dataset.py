@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CvgraphError
+from ..io import thread_map
 from .manifest import read_manifest
 from .tables import read_table
 
@@ -378,3 +379,9 @@ def read_image(path: Path) -> np.ndarray:
     if img is None:
         raise CvgraphError(f"{path}: cannot read image")
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def read_images(paths: list[Path]) -> np.ndarray:
+    """Images of one size as ``(N, H, W, 3)`` RGB uint8, in the order of
+    ``paths``, decoded on every core."""
+    return np.stack(thread_map(read_image, paths))

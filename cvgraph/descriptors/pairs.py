@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..data.dataset import Dataset, Drive, read_image
+from ..data.dataset import Dataset, Drive, read_images
 
 
 @dataclass(frozen=True, eq=False)
@@ -30,7 +30,7 @@ class Pairs:
 
 def read_ground(seq: Drive, variant: str, rows: np.ndarray | None = None) -> np.ndarray:
     rows = np.arange(len(seq)) if rows is None else rows
-    return np.stack([read_image(seq.image_path(variant, i)) for i in rows])
+    return read_images([seq.image_path(variant, i) for i in rows])
 
 
 def read_aerial(
@@ -38,7 +38,7 @@ def read_aerial(
 ) -> np.ndarray:
     aerial = ds.aerial(variant)
     rows = np.arange(len(aerial)) if rows is None else rows
-    return np.stack([read_image(aerial.image_path(i)) for i in rows])
+    return read_images([aerial.image_path(i) for i in rows])
 
 
 def load_pairs(ds: Dataset, seq: Drive, ground: str, aerial: str) -> Pairs:

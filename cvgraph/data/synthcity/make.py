@@ -12,8 +12,6 @@ import dataclasses
 import hashlib
 import json
 import logging
-import os
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -27,6 +25,7 @@ from ...io import (
     file_lock,
     lock_beside,
     remove_leftovers,
+    thread_map,
     write_json,
 )
 from ..manifest import FORMAT_VERSION
@@ -192,16 +191,9 @@ def _render_variant(cfg, target: Path, kind: str, name: str, spec: dict) -> None
         # order of the writes (the ray marcher and numpy's large operations
         # release the GIL).
         chunks = [ids[s : s + 64] for s in range(0, len(ids), 64)]
-        with ThreadPoolExecutor(render_threads()) as pool:
-            for done in pool.map(render_chunk, chunks):
-                bar.update(done)
+        thread_map(lambda rows: bar.update(render_chunk(rows)), chunks)
         bar.close()
         record_checksums(tmp)
-
-
-def render_threads() -> int:
-    """Threads that render a variant: this process's cores, at most 8."""
-    return max(1, min(8, len(os.sched_getaffinity(0))))
 
 
 def exposed(img: np.ndarray, amount: float, key: list) -> np.ndarray:

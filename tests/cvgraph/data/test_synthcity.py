@@ -46,7 +46,8 @@ def test_same_config_and_seed_give_identical_bytes(tiny_city, tmp_path):
 
 
 def test_the_render_threads_change_no_byte(tiny_city, tmp_path, monkeypatch):
-    monkeypatch.setattr("cvgraph.data.synthcity.make.render_threads", lambda: 1)
+    serial = lambda fn, items: [fn(x) for x in items]  # noqa: E731
+    monkeypatch.setattr("cvgraph.data.synthcity.make.thread_map", serial)
     one = ensure_synthcity(
         TINY_CITY, [120, 360], [(110.0, -90.0), (50.0, -50.0)], tmp_path
     )
