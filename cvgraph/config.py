@@ -138,6 +138,7 @@ class TrainConfig:
     val_poses: int = 300  # training-only poses held out for validation recall
     threads: int = 2
     seed: int = 0
+    shipped: bool = True  # a network cvgraph ships for this data and recipe, if any
 
 
 @dataclass

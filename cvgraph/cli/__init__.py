@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import sys
 
@@ -49,7 +50,9 @@ def _cmd_train(args: argparse.Namespace) -> int:
 
     cfg, resolved, ds = _resolved_dataset(args)
     logging.getLogger("cvgraph").setLevel(logging.INFO)  # one line per epoch
-    out = ensure_model(resolved, ds, cfg.train, progress=not args.quiet)
+    # `train` trains: a shipped network never stands in for it here.
+    train_cfg = dataclasses.replace(cfg.train, shipped=False)
+    out = ensure_model(resolved, ds, train_cfg, progress=not args.quiet)
     meta = json.loads((out / "model.json").read_text())
     last = meta["history"][-1]
     print(f"model: {out}")

@@ -288,8 +288,7 @@ def _png_size(path: Path) -> tuple[int, int]:
 
 def check_images(paths: list[Path], width: int, height: int) -> None:
     """Every PNG exists, is a PNG, and is ``width`` × ``height``."""
-    for path in paths:
-        size = _png_size(path)
+    for path, size in zip(paths, thread_map(_png_size, paths), strict=True):
         if size != (width, height):
             raise CvgraphError(
                 f"{path}: image is {size[0]}×{size[1]}, manifest says {width}×{height}"

@@ -18,6 +18,7 @@ from ..data.dataset import Dataset
 from ..data.registry import Resolved, data_root
 from ..errors import CvgraphError
 from ..io import atomic_file, build_once
+from . import shipped
 from .pairs import concat_pairs
 from .store import (
     LARGE_AERIAL,
@@ -67,9 +68,18 @@ def _file_hash(path: Path) -> str:
 
 
 def model_dir(resolved: Resolved, train_cfg) -> Path:
+    """Where the model for this data and recipe lives: the one trained here if
+    it is finished, else the shipped network's own directory when one ships
+    for them (and ``train.shipped``), else the one a training will fill."""
     from .train import run_hash
 
-    return data_root() / "models" / f"{dataset_key(resolved)}-{run_hash(train_cfg, '')}"
+    name = f"{dataset_key(resolved)}-{run_hash(train_cfg, '')}"
+    local = data_root() / "models" / name
+    if (local / "model.json").is_file() or not train_cfg.shipped:
+        return local
+    if shipped.available(name):
+        return local.with_name(name + shipped.SUFFIX)
+    return local
 
 
 def ensure_model(
@@ -77,11 +87,19 @@ def ensure_model(
 ) -> Path:
     """A trained model for this dataset variant and config (training it if none)."""
     out = model_dir(resolved, train_cfg)
-    build_once(
-        out,
-        (out / "model.json").is_file,
-        lambda: _train_model(resolved, ds, train_cfg, out, progress),
-    )
+
+    def build() -> None:
+        if out.name.endswith(shipped.SUFFIX):
+            logger.warning(
+                "using the network cvgraph ships for %s (float16 weights of a "
+                "`cvgraph train` run; train.shipped=false trains one here)",
+                ds.name,
+            )
+            shipped.install(out.name.removesuffix(shipped.SUFFIX), out)
+        else:
+            _train_model(resolved, ds, train_cfg, out, progress)
+
+    build_once(out, (out / "model.json").is_file, build)
     return out
 
 

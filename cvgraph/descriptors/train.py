@@ -139,9 +139,11 @@ def _kmeans_init(model: CVMNet, pairs: Pairs, seed: int) -> None:
 def run_hash(cfg, data_key: str) -> str:
     """Identity of a trained model: every setting that decides its weights,
     the network's shape included (the time budget does not: it can only fail
-    a run, never shorten one)."""
+    a run, never shorten one; nor does ``shipped``, which only says whether a
+    shipped network may stand in for training)."""
     settings = dataclasses.asdict(cfg)
     settings.pop("time_budget_s")
+    settings.pop("shipped")
     shape = PRESETS[cfg.preset].as_dict() if cfg.preset in PRESETS else None
     blob = json.dumps(
         {"train": settings, "network": shape, "data": data_key}, sort_keys=True
