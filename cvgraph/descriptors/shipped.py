@@ -6,16 +6,25 @@ float16 to stay small; it is named as the model directory it was trained in
 (``<dataset key>-<run hash>``), so it serves exactly the data and training
 recipe it came from, and it installs into a directory of its own
 (``…-shipped``), never into the one a local training fills.
+
+To ship the network trained here for a configuration (after ``cvgraph
+train`` or a compare with ``train.shipped=false``)::
+
+    python -m cvgraph.descriptors.shipped [--set KEY=VALUE …] [--made TEXT]
 """
 
 from __future__ import annotations
 
+import argparse
+import dataclasses
 import json
 from pathlib import Path
-
-import torch
+from typing import TYPE_CHECKING
 
 from ..io import atomic_file, write_json
+
+if TYPE_CHECKING:
+    import torch
 
 NETWORKS = Path(__file__).parent / "networks"
 SUFFIX = "-shipped"
@@ -69,3 +78,31 @@ def export(model_dir: Path, entry: dict, dest: Path | None = None) -> Path:
     meta["shipped"] = {"from": model_dir.name, "dtype": "float16", **entry}
     write_json(dest / f"{model_dir.name}.json", meta)
     return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Ship the network trained here for the configuration the ``--set``
+    overrides give (synthcity data only)."""
+    from ..config import load_config
+    from ..data.registry import resolve
+    from ..data.synthcity.make import config_hash
+    from ..errors import CvgraphError
+    from .pipeline import model_dir
+
+    ap = argparse.ArgumentParser(prog="python -m cvgraph.descriptors.shipped")
+    ap.add_argument("--set", dest="overrides", action="append", default=[])
+    ap.add_argument("--made", default="cvgraph train", help="where and how")
+    args = ap.parse_args(argv)
+    cfg = load_config(None, args.overrides)
+    train_cfg = dataclasses.replace(cfg.train, shipped=False)
+    trained = model_dir(resolve("synthcity", cfg), train_cfg)
+    if not (trained / "model.json").is_file():
+        raise CvgraphError(f"{trained}: no network trained here to ship")
+    entry = {"synthcity_config": config_hash(cfg.synthcity), "made": args.made}
+    path = export(trained, entry)
+    print(f"shipped: {path} ({path.stat().st_size / 1e6:.1f} MB)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

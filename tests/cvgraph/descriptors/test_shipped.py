@@ -1,3 +1,4 @@
+import dataclasses
 import json
 import shutil
 
@@ -12,6 +13,7 @@ from cvgraph.config import TrainConfig, load_config
 from cvgraph.data.synthcity.make import config_hash, ensure_synthcity
 from cvgraph.descriptors import pipeline, shipped
 from cvgraph.descriptors.train import run_hash
+from cvgraph.errors import CvgraphError
 
 
 def test_the_shipped_network_serves_todays_default_city_and_recipe():
@@ -104,3 +106,18 @@ def test_train_shipped_false_and_cvgraph_train_train_and_a_local_model_wins(
     assert np.isfinite(
         load_file(str(local / "model.safetensors"))["fc.weight"].numpy()
     ).all()
+
+
+def test_the_maintainers_command_ships_the_network_trained_here(tmp_path, monkeypatch):
+    monkeypatch.setenv("CVGRAPH_DATA", str(tmp_path / "root"))
+    monkeypatch.setattr(shipped, "NETWORKS", tmp_path / "networks")
+    city = [f"synthcity.{k}={v}" for k, v in dataclasses.asdict(TINY_CITY).items()]
+    sets = [x for s in city for x in ("--set", s)]
+    with pytest.raises(CvgraphError, match="no network trained here"):
+        shipped.main([*sets, *TINY_TRAIN])
+    assert main(["train", "--dataset", "synthcity", "-q", *sets, *TINY_TRAIN]) == 0
+    assert shipped.main([*sets, *TINY_TRAIN, "--made", "here"]) == 0
+    (name,) = [p.stem for p in (tmp_path / "networks").glob("*.json")]
+    entry = shipped.record(name)["shipped"]
+    assert entry["synthcity_config"] == config_hash(TINY_CITY)
+    assert entry["made"] == "here" and shipped.available(name)
