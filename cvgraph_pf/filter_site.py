@@ -43,6 +43,11 @@ class FilterSite:
     def moved(self, motion: Motion) -> None:
         self.filt.predict(motion)
 
+    def prediction(self) -> Gaussian:
+        """The filter's own prediction: its cloud's moments after ``moved``."""
+        b = self.filt.estimate()
+        return Gaussian(b.mean, b.cov)
+
     def priors(self, evidence, aerial_map, predicted: Gaussian) -> Priors:
         self.filt.update(evidence)
         after = self.filt.estimate()

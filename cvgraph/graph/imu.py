@@ -247,10 +247,6 @@ class ImuLocalizer:
         self._ahead = (t, acc, pim, dts)
         return pim.predict(self._state, self._bias).pose().translation()[:2]
 
-    def velocity_cov(self) -> np.ndarray:
-        """The latest key's horizontal velocity covariance (2, 2), world frame."""
-        return np.asarray(self._isam.marginalCovariance(V(self.k)))[:2, :2]
-
     def _preintegrate(self, t: float, imu_t, acc, gyro):
         if not np.isfinite(acc).all() or not np.isfinite(gyro).all():
             raise CvgraphError(f"imu: non-finite IMU samples before t = {t}")

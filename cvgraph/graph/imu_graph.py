@@ -64,12 +64,14 @@ class ImuGraph:
     it (``ImuLocalizer.step``); its hypotheses keep their kernels' widths.
     With ``capf`` each step's prior is the compare-all grid site at the
     prediction, or a filter site (``FilterSite``): its particle filter moves
-    by the displacement the IMU predicts for the key (never the velocity
-    odometry's), spread by the odometry's covariance plus the chain's
-    velocity covariance × dt² (a tight cloud that merely follows a chain
-    with a wrong velocity could never pull it back), and its site, turned
-    into a Gaussian measurement, is taken against the IMU's prediction.
-    Such a filter follows the chain, so the two never disagree: the lost
+    by the velocity odometry, as the velocity graphs' does, and its site is
+    its own update divided by its own prediction, turned into a Gaussian
+    measurement about the IMU's prediction (directions the evidence does not
+    inform pull nothing). The chain's motion is the IMU's; the filter keeps
+    the cross-view evidence where the odometry says the car is, so the
+    method trusts the velocity odometry too (a filter moved by the IMU's own
+    prediction drifts off with a chain whose velocity is wrong). The filter
+    and the chain follow each other, so the two never disagree: the lost
     test weighs the ``relocaliser``'s fixes from the same evidence instead
     (none: never lost), a re-anchor restarts the filter at the fix too, and
     its jump bound is ``site_max_jump_m`` (a wrong start heading carries
@@ -156,14 +158,20 @@ class ImuGraph:
             )
         priors = ()
         predicted = Gaussian(self._last.mean, self._last.cov + motion.cov)
+        divisor = predicted  # what a site is taken against
         if self._site:
             ahead = self._loc.predict(seg.t1, seg.t, seg.acc, seg.gyro)
-            dt = seg.t1 - seg.t0
-            spread = motion.cov + self._loc.velocity_cov() * dt**2
-            self.model.moved(Motion(ahead - self._last.mean, spread))
             predicted = Gaussian(ahead, predicted.cov)
+            # The site's filter moves by the velocity odometry, as the velocity
+            # graphs' does, and its site is its own update over its own
+            # prediction: the evidence's likelihood as a Gaussian where the
+            # filter's cloud is, the odometry divided out, so the chain's
+            # heading and speed stay the IMU's. (Moved by the IMU's prediction
+            # instead, cloud and chain drift off together.)
+            self.model.moved(Motion(motion.delta, motion.cov))
+            divisor = self.model.prediction()
         if evidence is not None and getattr(evidence, "valid", True):
-            answer = self.model.priors(evidence, self.aerial_map, predicted)
+            answer = self.model.priors(evidence, self.aerial_map, divisor)
             priors = [
                 q for p in answer.priors if (q := _as_prior(p, predicted)) is not None
             ]

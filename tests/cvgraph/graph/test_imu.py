@@ -145,20 +145,52 @@ def test_the_imu_method_follows_the_compare_all_evidence(site):
     assert err[0] > 4.0 and err[-10:].max() < 1.0
 
 
-def test_the_imu_methods_filter_site_moves_by_the_imu_not_the_odometry():
+def test_the_imu_methods_filter_site_moves_by_the_velocity_odometry():
     # The velocity odometry says the car stopped after its first increment;
-    # the IMU says it goes on at 10 m/s. The site's filter moves as the IMU
-    # predicts, so it and the chain stay on the truth (a filter moved by the
-    # odometry would be left behind by 2 m a step, 98 m at the end).
+    # the noise-free IMU says it goes on at 10 m/s. The site's filter moves by
+    # the odometry, as the velocity graphs' does, so it stays near the start;
+    # the chain, which takes its sites, is drawn after it: imu:capf trusts
+    # the odometry as well as the IMU (with a true odometry both stay on the
+    # truth, the test above).
     amap = _tiles_every_2_m()
     site = pf.FilterSite(pf.ParticleFilter(amap, pf.CAPF(), 500, rng=0))
     est = ImuGraph(site, ImuNoise(gravity=9.81, gyro_bias_prior=1e-3), amap)
     err = _straight_drive(
         est, lambda xy: pf.DescriptorEvidence(amap, xy), odometry_after=0.0
     )
-    truth_end = 10.0 * 10.0 * np.array([np.cos(np.pi / 4), np.sin(np.pi / 4)])
-    assert np.linalg.norm(site.filt.estimate().mean - truth_end) < 1.5
-    assert err.max() < 1.5
+    first = 2.0 * np.array([np.cos(np.pi / 4), np.sin(np.pi / 4)])
+    assert np.linalg.norm(site.filt.estimate().mean - first) < 5.0
+    assert err[-1] > 50.0 and err[:3].max() < 1.0
+
+
+def test_a_filter_sites_site_is_its_update_over_its_own_prediction():
+    # The chain gets N(filter posterior) / N(filter prediction), about the
+    # IMU's prediction: with the filter's moments read at each step, the
+    # prior handed to the chain is exactly that division.
+    amap = _tiles_every_2_m()
+    site = pf.FilterSite(pf.ParticleFilter(amap, pf.CAPF(), 500, rng=0))
+    seen, posteriors = [], []
+    real, update = site.priors, site.filt.update
+
+    def updated(evidence):
+        update(evidence)
+        posteriors.append(site.filt.estimate())  # before any resampling
+
+    def spy(evidence, aerial_map, predicted):
+        before = site.prediction()
+        out = real(evidence, aerial_map, predicted)
+        seen.append((before, predicted, posteriors[-1], out))
+        return out
+
+    site.priors, site.filt.update = spy, updated
+    est = ImuGraph(site, ImuNoise(gravity=9.81, gyro_bias_prior=1e-3), amap)
+    _straight_drive(est, lambda xy: pf.DescriptorEvidence(amap, xy))
+    for before, divisor, after, out in seen[1:]:
+        assert np.allclose(divisor.mean, before.mean)
+        assert np.allclose(divisor.cov, before.cov)
+        (s,) = out.priors
+        want = np.linalg.inv(after.cov) - np.linalg.inv(before.cov)
+        assert np.allclose(s.info, want, rtol=1e-6, atol=1e-9)
 
 
 def test_the_imu_localizer_predicts_where_its_next_key_starts():
