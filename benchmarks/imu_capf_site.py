@@ -1,10 +1,12 @@
 """The compare-all evidence on the raw-IMU chain: the grid site (a Gaussian
 fitted to the likelihood × the chain's Gaussian prediction, ``graph.capf_site:
 grid``) against the filter site (``graph.capf_site: filter``, the default),
-whose ``pf:capf`` filter beside the chain moves by the displacement the IMU
-predicts for each key, spread by the odometry's covariance plus the chain's
-velocity covariance × dt², and whose site is taken against the IMU's
-prediction; the filter following the chain, a fix relocaliser (the same
+whose ``pf:capf`` filter beside the chain moves by the velocity odometry
+and whose site is its own update over its own prediction (since stop 35;
+in stop 34 it moved by the displacement the IMU predicts for each key,
+spread by the odometry's covariance plus the chain's velocity covariance
+× dt², its site taken against the IMU's prediction — the figures below
+are that design's); the filter following the chain, a fix relocaliser (the same
 evidence's mean-shift fix under the graph's kernel) decides when the pair
 is lost and re-anchors both, a site's chain bounded by its own
 ``imu.site_reanchor_max_m`` (200 m) rather than the fix chains' 50 m.
