@@ -21,7 +21,7 @@ import json
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ..io import atomic_file, write_json
+from ..io import write_json
 
 if TYPE_CHECKING:
     import torch
@@ -42,23 +42,25 @@ def record(name: str) -> dict:
 
 def install(name: str, out: Path) -> None:
     """The shipped network ``name`` as a model directory ``out`` (float32)."""
-    from safetensors.torch import load_file, save_file
+    from safetensors.torch import load_file
+
+    from .train import save_weights
 
     weights = load_file(str(NETWORKS / f"{name}.safetensors"))
     out.mkdir(parents=True, exist_ok=True)
-    with atomic_file(out / "model.safetensors") as tmp:
-        full = {
-            k: v.float() if v.is_floating_point() else v for k, v in weights.items()
-        }
-        save_file({k: v.contiguous() for k, v in full.items()}, str(tmp))
+    full = {k: v.float() if v.is_floating_point() else v for k, v in weights.items()}
+    save_weights(full, out / "model.safetensors")
     write_json(out / "model.json", record(name))  # last: marks it finished
+
+
+HALF_ABOVE = 4096  # float tensors with more values than this ship as float16
 
 
 def compact(weights: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """``weights`` as a network ships them: the large float tensors in
     float16, the small ones (biases, batch-norm statistics) as they are."""
     return {
-        k: v.half() if v.is_floating_point() and v.numel() > 4096 else v
+        k: v.half() if v.is_floating_point() and v.numel() > HALF_ABOVE else v
         for k, v in weights.items()
     }
 
@@ -67,15 +69,21 @@ def export(model_dir: Path, entry: dict, dest: Path | None = None) -> Path:
     """Ship the trained model in ``model_dir``: ``compact`` weights and its
     ``model.json`` with a ``shipped`` entry (``entry``: where it was made, the
     data's configuration hash)."""
-    from safetensors.torch import load_file, save_file
+    from safetensors.torch import load_file
+
+    from .train import save_weights
 
     meta = json.loads((model_dir / "model.json").read_text())
     weights = compact(load_file(str(model_dir / "model.safetensors")))
     dest = NETWORKS if dest is None else dest
     dest.mkdir(parents=True, exist_ok=True)
     path = dest / f"{model_dir.name}.safetensors"
-    save_file({k: v.contiguous() for k, v in weights.items()}, str(path))
-    meta["shipped"] = {"from": model_dir.name, "dtype": "float16", **entry}
+    save_weights(weights, path)
+    meta["shipped"] = {
+        "from": model_dir.name,
+        "dtype": f"float16 for float tensors of over {HALF_ABOVE} values",
+        **entry,
+    }
     write_json(dest / f"{model_dir.name}.json", meta)
     return path
 

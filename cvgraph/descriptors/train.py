@@ -166,8 +166,6 @@ def train(
     Every epoch is trained: when ``cfg.time_budget_s`` (per call) runs out
     first, the call fails and leaves only the checkpoint, so that no shorter
     model is ever taken for the finished one."""
-    from safetensors.torch import save_file
-
     if cfg.preset not in PRESETS:
         raise CvgraphError(f"train.preset: unknown '{cfg.preset}'")
     if len(pairs) < cfg.batch_size:
@@ -260,8 +258,7 @@ def train(
                 f"command again to resume from {ckpt}, or raise "
                 "train.time_budget_s (null: no budget)"
             )
-    with atomic_file(out_dir / "model.safetensors") as tmp:
-        save_file({k: v.contiguous() for k, v in model.state_dict().items()}, str(tmp))
+    save_weights(model.state_dict(), out_dir / "model.safetensors")
     meta = {
         "preset": PRESETS[cfg.preset].as_dict(),
         "panorama": panorama,
@@ -272,6 +269,14 @@ def train(
     write_json(out_dir / "model.json", meta)
     ckpt.unlink(missing_ok=True)
     return meta
+
+
+def save_weights(weights: dict[str, torch.Tensor], path: Path) -> None:
+    """``weights`` as a safetensors file at ``path``, written atomically."""
+    from safetensors.torch import save_file
+
+    with atomic_file(path) as tmp:
+        save_file({k: v.contiguous() for k, v in weights.items()}, str(tmp))
 
 
 def load_model(out_dir: Path) -> CVMNet:

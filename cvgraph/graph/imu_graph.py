@@ -164,10 +164,11 @@ class ImuGraph:
             predicted = Gaussian(ahead, predicted.cov)
             # The site's filter moves by the velocity odometry, as the velocity
             # graphs' does, and its site is its own update over its own
-            # prediction: the evidence's likelihood as a Gaussian where the
-            # filter's cloud is, the odometry divided out, so the chain's
-            # heading and speed stay the IMU's. (Moved by the IMU's prediction
-            # instead, cloud and chain drift off together.)
+            # prediction: the evidence as a Gaussian where the filter's cloud
+            # is. The chain's motion stays the IMU's, but its sites draw it to
+            # where the odometry put the cloud: the method trusts both. (Moved
+            # by the IMU's prediction instead, cloud and chain drift off
+            # together.)
             self.model.moved(Motion(motion.delta, motion.cov))
             divisor = self.model.prediction()
         if evidence is not None and getattr(evidence, "valid", True):
