@@ -8,8 +8,8 @@ spread by the odometry's covariance plus the chain's velocity covariance
 × dt², its site taken against the IMU's prediction — the figures below
 are that design's); the filter following the chain, a fix relocaliser (the same
 evidence's mean-shift fix under the graph's kernel) decides when the pair
-is lost and re-anchors both, a site's chain bounded by its own
-``imu.site_reanchor_max_m`` (200 m) rather than the fix chains' 50 m.
+is lost and re-anchors both, under the fix chains' jump bound
+(``imu.reanchor_max_m``, 50 m).
 ``isam2:capf`` (the velocity graph's filter site) and ``imu:fix`` for
 reference.
 
@@ -32,7 +32,12 @@ repetitive city N = 0 / 25 / 50 / 100 / never 3.11 / 13.01 (1.00 / 0.84),
 its own (``--site-bounds``), repetitive 100 / 200 / 400 m 3.13 / 36.60
 (1.00 / 0.67), 3.17 / 8.37 (1.00 / 0.92), 3.16 / 12.01 (1.00 / 0.87), and
 the default city 100 / 200 / 400 / none 3.36 / 8.54, 3.31 / 8.80, 3.46 /
-8.18, 3.40 / 8.27 (NEES 0.93–0.94 on the test drive): 200 m it is.
+8.18, 3.40 / 8.27 (NEES 0.93–0.94 on the test drive): 200 m it was, as
+``imu.site_reanchor_max_m``. With the filter on the velocity odometry (stop
+35) the bound decided nothing on seed 7, and on report seeds 0–2 of both
+cities (stop 36, ``--bounds 50``) the fix chains' 50 m gave every drive
+within 0.3 m of 200 m's and the same NEES and ±3σ shares, so the site
+chain's own bound went.
 
     CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/imu_capf_site.py \\
         --regime default --seeds 7 --nees
@@ -49,20 +54,18 @@ def main() -> None:
     ap = study_parser(__doc__, "7", "default")
     ap.add_argument("--nees", action="store_true", help="also NEES and ±3σ shares")
     ap.add_argument(
-        "--site-bounds",
+        "--bounds",
         default="",
-        help="comma list of imu.site_reanchor_max_m values (None: unbounded) "
-        "to add as imu:capf-siteN columns",
+        help="comma list of imu.reanchor_max_m values (None: unbounded) "
+        "to add as imu:capf-boundN columns",
     )
     args = ap.parse_args()
     methods.register("imu:capf-grid", grid_site_method("imu"), timed=True)
     names = ["imu:capf", "imu:capf-grid", "isam2:capf", "imu:fix"]
-    for v in filter(None, args.site_bounds.split(",")):
+    for v in filter(None, args.bounds.split(",")):
         bound = None if v == "None" else float(v)
-        name = f"imu:capf-site{v}"
-        methods.register(
-            name, imu_method("capf", site_reanchor_max_m=bound), timed=True
-        )
+        name = f"imu:capf-bound{v}"
+        methods.register(name, imu_method("capf", reanchor_max_m=bound), timed=True)
         names.append(name)
     error_table(names, args.regime, args.seeds, nees=args.nees, ms=True)
 

@@ -216,8 +216,6 @@ class ImuConfig:
     # Restart iSAM2 every this many keys from the newest key's joint marginal
     # (None: hold the whole drive, its step cost growing; imu.ImuLocalizer).
     window_steps: int | None = 50
-    # reanchor_max_m for imu:capf's chain, which drifts with its filter (ImuGraph)
-    site_reanchor_max_m: float | None = 200.0
 
 
 @dataclass

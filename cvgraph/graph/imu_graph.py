@@ -73,9 +73,8 @@ class ImuGraph:
     prediction drifts off with a chain whose velocity is wrong). The filter
     and the chain follow each other, so the two never disagree: the lost
     test weighs the ``relocaliser``'s fixes from the same evidence instead
-    (none: never lost), a re-anchor restarts the filter at the fix too, and
-    its jump bound is ``site_max_jump_m`` (a wrong start heading carries
-    chain and filter off together, by more than ``max_jump_m``).
+    (none: never lost), and a re-anchor restarts the filter at the fix too,
+    under the same ``max_jump_m``.
     ``window_steps`` is the localizer's (``imu.window_steps``).
     """
 
@@ -92,7 +91,6 @@ class ImuGraph:
         window_steps: int | None = None,
         max_jump_m: float | None = None,
         relocaliser=None,
-        site_max_jump_m: float | None = None,
     ) -> None:
         if not callable(getattr(model, "priors", None)):
             raise CvgraphError(
@@ -112,9 +110,6 @@ class ImuGraph:
             max_jump_m = positive(max_jump_m, "imu.reanchor_max_m")
         self.max_jump_m = max_jump_m
         self.relocaliser = relocaliser
-        if site_max_jump_m is not None:
-            site_max_jump_m = positive(site_max_jump_m, "imu.site_reanchor_max_m")
-        self.site_max_jump_m = site_max_jump_m
         self._loc: ImuLocalizer | None = None
 
     def start(self, prior: Gaussian) -> Belief:
@@ -238,13 +233,10 @@ class ImuGraph:
     def _may_jump(self, jump: float) -> bool:
         """Whether a re-anchor ``jump`` m away is plausible: any distance for a
         chain that has not yet agreed with ``lost_steps`` fixes, else at most
-        ``max_jump_m`` — or for a filter site's chain ``site_max_jump_m``: it
-        took none of the fixes it agreed with and drifts with its filter
-        further than fixes let a chain be pulled (None: any distance)."""
+        ``max_jump_m`` (None: any distance)."""
         if self.lost_steps is None or self._agreed < self.lost_steps:
             return True
-        bound = self.site_max_jump_m if self._site else self.max_jump_m
-        return bound is None or jump <= bound
+        return self.max_jump_m is None or jump <= self.max_jump_m
 
 
 def _as_prior(prior, predicted: Gaussian):

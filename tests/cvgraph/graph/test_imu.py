@@ -231,7 +231,7 @@ def test_an_imu_graph_that_is_off_re_anchors_on_fixes_that_agree(lost_steps):
         assert np.linalg.norm(belief.mean - truth[-1]) < 2.0
 
 
-def _site_chain(max_jump_m=50.0, relocate=True, site_max_jump_m=None):
+def _site_chain(max_jump_m=50.0, relocate=True):
     """An IMU chain with a compare-all filter site over 2-m tiles around the
     east drive (each tile described by its geotag), and a fix relocaliser."""
     g = np.arange(-10.0, 131.0, 2.0)
@@ -245,7 +245,6 @@ def _site_chain(max_jump_m=50.0, relocate=True, site_max_jump_m=None):
         amap,
         max_jump_m=max_jump_m,
         relocaliser=relocaliser,
-        site_max_jump_m=site_max_jump_m,
     )
     return est, site, amap
 
@@ -280,13 +279,12 @@ class _ComparedAt(pf.DescriptorEvidence):
         return (self._fix,)
 
 
-@pytest.mark.parametrize("site_max_jump_m", [None, 400.0, 200.0])
-def test_a_filter_sites_chain_has_its_own_jump_bound(site_max_jump_m):
-    # The parallel-street run of the next test, a site's chain, the fix
-    # chains' bound 100 m: a site's chain drifts with its filter, so its own
-    # bound (imu.site_reanchor_max_m) decides whether it follows 25 agreeing
-    # fixes 300 m off.
-    est, _, amap = _site_chain(max_jump_m=100.0, site_max_jump_m=site_max_jump_m)
+@pytest.mark.parametrize("max_jump_m", [None, 400.0, 200.0])
+def test_a_filter_sites_chain_obeys_the_fix_chains_jump_bound(max_jump_m):
+    # The parallel-street run of the next test, a site's chain: the one bound
+    # (imu.reanchor_max_m) decides whether it follows 25 agreeing fixes 300 m
+    # off, as it does for a fix chain.
+    est, _, amap = _site_chain(max_jump_m=max_jump_m)
     north = np.array([0.0, 300.0])
     _east_drive(
         est,
@@ -294,7 +292,7 @@ def test_a_filter_sites_chain_has_its_own_jump_bound(site_max_jump_m):
         lambda i, xy: (xy, xy + north if i > 30 else xy),
         lambda pair: _ComparedAt(amap, *pair),
     )
-    if site_max_jump_m is None or site_max_jump_m > 300.0:
+    if max_jump_m is None or max_jump_m > 300.0:
         assert est.reanchors == 1
         assert est.reanchor_jumps[0] == pytest.approx(300.0, abs=5.0)
     else:
