@@ -16,6 +16,19 @@ each). Even g² = 2 (about 18 m for a fix's σ of 11.6 m and the graph's 5 m)
 changes nothing: the max-mixture already takes only hypotheses near the
 estimate, so the aliases it follows lie within the gate, and ``mh`` keeps
 no gate.
+
+``g2/raw`` gates by a fix's one-step covariance (before the correlated-fix
+inflation, which discounts a fix's information but says nothing of where a
+right fix may lie) plus the prediction's. Measured (stop 36; repetitive,
+5 runs, complete / test): development seeds 7 / 8 / 9 ``isam2:mh`` 4.60 /
+5.17, 4.70 / 5.39, 4.89 / 5.62; g² = 11.83 (χ²₂ 99.7 %) 4.59 / 5.16, 4.70 /
+5.38, 4.89 / 5.61; g² = 6 4.61 / 5.20, 4.72 / 5.42, 4.87 / 5.62 — nothing
+to choose between them. Run on report seed 1 as a diagnosis only (its test
+drive is where ``mh`` falls short): ``isam2:fix`` 5.70 / 6.48, ``isam2:mh``
+5.24 / 6.32, g² = 11.83 5.20 / 6.14, g² = 6 5.23 / 6.10 (÷ ``fix`` 0.98,
+0.95, 0.94 on the test drive): the gate removes part of the near-alias
+loss, not enough for 0.9, and no development city asks for it, so it
+is not adopted.
 """
 
 from __future__ import annotations
@@ -34,8 +47,8 @@ class GatedMixtureFix:
 
     needs_prediction = True
 
-    def __init__(self, base: pf.MixtureFix, g2: float) -> None:
-        self.base, self.g2 = base, g2
+    def __init__(self, base: pf.MixtureFix, g2: float, raw: bool = False) -> None:
+        self.base, self.g2, self.raw = base, g2, raw
 
     def priors(self, evidence, aerial_map, predicted):
         answer = self.base.priors(evidence, aerial_map, predicted)
@@ -44,8 +57,13 @@ class GatedMixtureFix:
         (mix,) = answer.priors
         mu, cov = np.asarray(predicted.mean), np.asarray(predicted.cov)
         d = mix.means - mu
+        # raw: a fix's one-step covariance, before the correlated-fix inflation
+        shrink = self.base.fixes.correlation_steps if self.raw else 1.0
         g2 = np.array(
-            [r @ np.linalg.solve(c + cov, r) for r, c in zip(d, mix.covs, strict=True)]
+            [
+                r @ np.linalg.solve(c / shrink + cov, r)
+                for r, c in zip(d, mix.covs, strict=True)
+            ]
         )
         keep = g2 <= self.g2
         keep[0] = True  # the largest is the fix model's one, under its kernel
@@ -57,9 +75,11 @@ class GatedMixtureFix:
 
 
 def factory(spec: str):
-    g2 = float(spec)
+    g2, *raw = spec.split("/")
     return graph_method(
-        lambda cfg: GatedMixtureFix(pf.MixtureFix.from_config(cfg.graph, cfg.ppf), g2)
+        lambda cfg: GatedMixtureFix(
+            pf.MixtureFix.from_config(cfg.graph, cfg.ppf), float(g2), raw == ["raw"]
+        )
     )
 
 
