@@ -38,14 +38,21 @@ def step_errors(out: Path) -> dict:
     return {k: np.array(v) for k, v in by.items()}
 
 
-def hypothesis_kinds(cfg, resolved, ds, desc, split: str) -> dict[str, np.ndarray]:
-    """Per step of ``split``: which of its used clusters lie near the truth."""
+def split_evidence(cfg, resolved, ds, desc, split: str):
+    """``(sequence, evidence, mh's fix model)`` of ``split``'s drive, on the
+    database ``compare`` uses for it."""
     fixes = pf.MixtureFix.from_config(cfg.graph, cfg.ppf).fixes
     amap = split_map(ds, split, resolved.aerial_variant, desc, cfg.evidence.database)
     seq = ds.split(split)
     ev = DriveEvidence(
         amap, desc.ground[np.isin(ds.drive.ids, seq.ids)], cfg.evidence.k_max
     )
+    return seq, ev, fixes
+
+
+def hypothesis_kinds(cfg, resolved, ds, desc, split: str) -> dict[str, np.ndarray]:
+    """Per step of ``split``: which of its used clusters lie near the truth."""
+    seq, ev, fixes = split_evidence(cfg, resolved, ds, desc, split)
     n = len(seq.xy)
     first, later, used = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
     for t in range(n):

@@ -1,0 +1,75 @@
+"""Can a step's clusters tell a near alias from the right place? Where the
+largest used cluster is wrong (more than 25 m from the truth), the later
+clusters that lie within 60 m of the truth — the ones a max-mixture can
+choose at an estimate a few metres off — are split into right (within 25 m)
+and near aliases (25–60 m), and the share right is printed by each cue the
+step's retrieval offers: a cluster's support and the retrieval rank of its
+best member. A cue that ``mh`` could weight or gate by would show a share
+rising clearly with it.
+
+    CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/mh_aliases.py \\
+        --regime hard --seeds 7
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from _regimes import regime_config, study_parser
+from mh_steps import NEAR_M, split_evidence
+
+from cvgraph.data.registry import resolve
+from cvgraph.descriptors.pipeline import ensure_descriptors
+
+REACH_M = 60.0
+RANKS = ((0, 1), (1, 3), (3, 6), (6, 10), (10, 20))
+
+
+def later_clusters(regime: str, seed: int) -> np.ndarray:
+    """Rows ``(support, best rank, error m, largest near)`` of every later
+    used cluster of both drives."""
+    cfg = regime_config(regime, seed)
+    resolved = resolve("synthcity", cfg)
+    ds = resolved.load()
+    desc = ensure_descriptors(resolved, ds, cfg.train, progress=False)
+    rows = []
+    for split in ("complete", "test"):
+        seq, ev, fixes = split_evidence(cfg, resolved, ds, desc, split)
+        for t, xy in enumerate(seq.xy):
+            if not ev[t].valid:
+                continue
+            used, _, _ = fixes.select(ev[t])
+            if len(used) < 2:
+                continue
+            order = {int(i): r for r, i in enumerate(ev[t].top_k(used[0].k)[0])}
+            first_near = np.linalg.norm(used[0].mean - xy) <= NEAR_M
+            for f in used[1:]:
+                rank = min(order[int(m)] for m in f.members)
+                err = float(np.linalg.norm(f.mean - xy))
+                rows.append((f.support, rank, err, first_near))
+    return np.array(rows, dtype=np.float64).reshape(-1, 4)
+
+
+def main() -> None:
+    args = study_parser(__doc__, "7", "hard").parse_args()
+    for s in args.seeds.split(","):
+        support, rank, err, first_near = later_clusters(args.regime, int(s)).T
+        reach = (first_near == 0) & (err <= REACH_M)
+        right = err <= NEAR_M
+        print(
+            f"\n{args.regime} seed {s}: {int(reach.sum())} later clusters within "
+            f"{REACH_M:.0f} m where the largest is wrong, right "
+            f"{right[reach].mean():.3f}"
+        )
+        print("| cue | clusters | share right |\n|---|---:|---:|")
+        for v in np.unique(support[reach]).astype(int):
+            m = reach & (support == v)
+            print(f"| support {v} | {int(m.sum())} | {right[m].mean():.3f} |")
+        for lo, hi in RANKS:
+            m = reach & (rank >= lo) & (rank < hi)
+            if m.any():
+                share = right[m].mean()
+                print(f"| best rank {lo}–{hi - 1} | {int(m.sum())} | {share:.3f} |")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,77 @@
+"""Multi-hypothesis priors whose later hypotheses must show a retrieval cue:
+``rank/R`` keeps a cluster after the largest only if one of its members is
+among the step's ``R`` nearest aerial images, ``support/S`` only if it has at
+least ``S`` members. ``benchmarks/mh_aliases.py`` found near aliases commoner
+among low-support, low-rank clusters; since an alias pulls the track off
+while a dropped right cluster only leaves it to the odometry for a step, a
+gate might pay even where it drops more right clusters than aliases. Each
+variant is ``isam2:mh`` so gated, against ``isam2:fix`` and ``isam2:mh``.
+
+    CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/mh_cues.py \\
+        --regime hard --seeds 7,8,9 --variants rank/3,rank/6,support/5
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from _regimes import graph_method, variant_study
+
+import cvgraph_pf as pf
+
+
+@dataclass
+class CuedFixes(pf.FixModel):
+    """A fix model whose clusters after the largest need a member ranked
+    below ``rank`` and at least ``support`` members."""
+
+    rank: int = 10**9
+    support: int = 0
+
+    def select(self, evidence):
+        used, fix, reason = super().select(evidence)
+        if len(used) < 2:
+            return used, fix, reason
+        order = {int(i): r for r, i in enumerate(evidence.top_k(self.k)[0])}
+
+        def cued(f) -> bool:
+            best = min(order[int(m)] for m in f.members)
+            return best < self.rank and f.support >= self.support
+
+        return [used[0], *(f for f in used[1:] if cued(f))], fix, reason
+
+
+def factory(spec: str):
+    cue, value = spec.split("/")
+    if cue not in ("rank", "support"):
+        raise SystemExit(f"mh_cues: a variant is rank/R or support/S, got {spec!r}")
+
+    def model_of(cfg):
+        base = pf.MixtureFix.from_config(cfg.graph, cfg.ppf)
+        fixes = CuedFixes(**vars(base.fixes), **{cue: int(value)})
+        return replace_fixes(base, fixes)
+
+    return graph_method(model_of)
+
+
+def replace_fixes(base: pf.MixtureFix, fixes: pf.FixModel) -> pf.MixtureFix:
+    """``base`` with its fix model replaced."""
+    return pf.MixtureFix(
+        fixes,
+        fixes.clusters,
+        base.null_weight,
+        base.null_area,
+        base.kernel,
+        base.kernel_width,
+        base.choose_by,
+    )
+
+
+def main() -> None:
+    variant_study(
+        __doc__, "isam2:mh-", factory, "rank/6,support/5", ["isam2:fix", "isam2:mh"]
+    )
+
+
+if __name__ == "__main__":
+    main()
