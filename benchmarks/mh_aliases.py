@@ -9,6 +9,11 @@ rising clearly with it.
 
     CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/mh_aliases.py \\
         --regime hard --seeds 7
+
+Measured (stop 37; repetitive city): right on 0.951 / 0.916 / 0.879 of
+such clusters on development seeds 7 / 8 / 9 and 0.902 / 0.911 on report
+seeds 1 / 2; with 3 members 0.856 / 0.917 / 0.632, best member ranked 7th
+or later 0.66–0.88, 8 or 9 members 0.97–1.00 (``mh_cues.py`` tries gates).
 """
 
 from __future__ import annotations

@@ -9,6 +9,14 @@ variant is ``isam2:mh`` so gated, against ``isam2:fix`` and ``isam2:mh``.
 
     CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/mh_cues.py \\
         --regime hard --seeds 7,8,9 --variants rank/3,rank/6,support/5
+
+Measured (stop 37; repetitive city, 5 runs, mean error m, complete / test):
+seed 7 isam2:fix 5.25 / 6.02, isam2:mh 4.60 / 5.17, rank/3 4.71 / 5.31,
+rank/6 4.65 / 5.25, rank/10 4.62 / 5.22, support/5 4.71 / 5.25, support/6
+4.82 / 5.34; seed 8 mh 4.70 / 5.39, rank/6 4.73 / 5.45, support/5 4.75 /
+5.48; seed 9 mh 4.89 / 5.62, rank/6 4.91 / 5.71, support/5 4.95 / 5.78.
+Every gate is worse: the right clusters it drops cost more than the
+aliases it removes, so ``mh`` keeps every cluster.
 """
 
 from __future__ import annotations
