@@ -29,6 +29,13 @@ REACH_M = 60.0
 RANKS = ((0, 1), (1, 3), (3, 6), (6, 10), (10, 20))
 
 
+def best_rank(evidence, fix) -> int:
+    """The retrieval rank of ``fix``'s best member (members are kept in
+    retrieval order) among the step's top ``fix.k``."""
+    top = evidence.top_k(fix.k)[0]
+    return int(np.flatnonzero(top == fix.members[0])[0])
+
+
 def later_clusters(regime: str, seed: int) -> np.ndarray:
     """Rows ``(support, best rank, error m, largest near)`` of every later
     used cluster of both drives."""
@@ -45,12 +52,10 @@ def later_clusters(regime: str, seed: int) -> np.ndarray:
             used, _, _ = fixes.select(ev[t])
             if len(used) < 2:
                 continue
-            order = {int(i): r for r, i in enumerate(ev[t].top_k(used[0].k)[0])}
             first_near = np.linalg.norm(used[0].mean - xy) <= NEAR_M
             for f in used[1:]:
-                rank = min(order[int(m)] for m in f.members)
                 err = float(np.linalg.norm(f.mean - xy))
-                rows.append((f.support, rank, err, first_near))
+                rows.append((f.support, best_rank(ev[t], f), err, first_near))
     return np.array(rows, dtype=np.float64).reshape(-1, 4)
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from _regimes import graph_method, variant_study
+from mh_aliases import best_rank
 
 import cvgraph_pf as pf
 
@@ -38,15 +39,12 @@ class CuedFixes(pf.FixModel):
 
     def select(self, evidence):
         used, fix, reason = super().select(evidence)
-        if len(used) < 2:
-            return used, fix, reason
-        order = {int(i): r for r, i in enumerate(evidence.top_k(self.k)[0])}
-
-        def cued(f) -> bool:
-            best = min(order[int(m)] for m in f.members)
-            return best < self.rank and f.support >= self.support
-
-        return [used[0], *(f for f in used[1:] if cued(f))], fix, reason
+        later = [
+            f
+            for f in used[1:]
+            if f.support >= self.support and best_rank(evidence, f) < self.rank
+        ]
+        return used[:1] + later, fix, reason
 
 
 def factory(spec: str):
@@ -55,24 +53,11 @@ def factory(spec: str):
         raise SystemExit(f"mh_cues: a variant is rank/R or support/S, got {spec!r}")
 
     def model_of(cfg):
-        base = pf.MixtureFix.from_config(cfg.graph, cfg.ppf)
-        fixes = CuedFixes(**vars(base.fixes), **{cue: int(value)})
-        return replace_fixes(base, fixes)
+        model = pf.MixtureFix.from_config(cfg.graph, cfg.ppf)
+        model.fixes = CuedFixes(**vars(model.fixes), **{cue: int(value)})
+        return model
 
     return graph_method(model_of)
-
-
-def replace_fixes(base: pf.MixtureFix, fixes: pf.FixModel) -> pf.MixtureFix:
-    """``base`` with its fix model replaced."""
-    return pf.MixtureFix(
-        fixes,
-        fixes.clusters,
-        base.null_weight,
-        base.null_area,
-        base.kernel,
-        base.kernel_width,
-        base.choose_by,
-    )
 
 
 def main() -> None:
