@@ -173,6 +173,9 @@ class GraphConfig:
     # which hypothesis a position takes: the one of least cost under the
     # kernel (kernel) or under the plain Gaussian (gaussian; see MixturePrior)
     choose_by: str = "gaussian"
+    # the mh hypotheses' correlated-fix inflation in place of correlation_steps
+    # (None: the same; a study lever, see README "Estimator × measurement model")
+    hypothesis_correlation_steps: float | None = None
     # capf in a graph: a beside-running filter's per-step site (filter, with
     # capf_particles, None: filter.n_particles) or the grid site (README)
     capf_site: str = "filter"

@@ -110,7 +110,9 @@ class MixtureFix:
     largest cluster is wrong follows another that agrees with the odometry,
     and a step where none agrees pulls nothing. ``choose_by`` assigns a
     position its hypothesis by the kernelled or the plain Gaussian terms
-    (``MixturePrior``).
+    (``MixturePrior``). ``hypothesis_correlation_steps``, when given, takes
+    the place of the fix model's ``correlation_steps`` in the hypotheses'
+    covariances (None: the fix model's).
     """
 
     # A max-mixture's cost has a minimum per hypothesis: a batch smoother
@@ -127,12 +129,18 @@ class MixtureFix:
         kernel: str | None = None,
         kernel_width: float | None = None,
         choose_by: str = "gaussian",
+        hypothesis_correlation_steps: float | None = None,
     ) -> None:
         self.kernel = check_kernel(kernel, "MixtureFix kernel")
         self.kernel_width = kernel_width
         self.choose_by = one_of(choose_by, CHOICES, "MixtureFix choose_by")
         hypotheses = positive_int(hypotheses, "MixtureFix hypotheses")
         self.fixes = replace(fixes or FixModel(), clusters=hypotheses)
+        if hypothesis_correlation_steps is not None:
+            steps = positive(
+                hypothesis_correlation_steps, "MixtureFix hypothesis_correlation_steps"
+            )
+            self.fixes = replace(self.fixes, correlation_steps=steps)
         self.null_weight = positive(null_weight, "MixtureFix null_weight")
         if self.null_weight >= 1:
             raise CvgraphError(

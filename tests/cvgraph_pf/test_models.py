@@ -250,6 +250,26 @@ def test_the_mixture_density_by_hand():
         MixtureFix(fm).priors(evidence, None, Gaussian.isotropic([0, 0], 1.0))
 
 
+def test_the_hypotheses_may_have_their_own_correlated_fix_inflation():
+    fm = FixModel(
+        pairing_sigma=2.0, floor_sigma=1.0, spread_weight=1.0, correlation_steps=3.0
+    )
+    evidence = TwoFixes([100.0, 0.0], [0.0, 0.0])
+    prior = Gaussian.isotropic([0, 0], 1.0)
+    (same,) = MixtureFix(fm, 2, 0.25, 1e4).priors(evidence, None, prior).priors
+    (own,) = (
+        MixtureFix(fm, 2, 0.25, 1e4, hypothesis_correlation_steps=0.5)
+        .priors(evidence, None, prior)
+        .priors
+    )
+    # (4/10 + 1) and (4/5 + 1) per axis, times 3 by the fix model, times 0.5 by its own.
+    np.testing.assert_allclose(same.covs, [np.eye(2) * 4.2, np.eye(2) * 5.4])
+    np.testing.assert_allclose(own.covs, [np.eye(2) * 0.7, np.eye(2) * 0.9])
+    assert fm.correlation_steps == 3.0  # the fix model it was given is untouched
+    with pytest.raises(CvgraphError, match="hypothesis_correlation_steps"):
+        MixtureFix(fm, hypothesis_correlation_steps=0.0)
+
+
 def test_a_kernel_in_the_mixture_bounds_each_hypothesis_loss():
     fm = FixModel(
         pairing_sigma=2.0, floor_sigma=1.0, spread_weight=1.0, correlation_steps=1.0
