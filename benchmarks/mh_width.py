@@ -1,6 +1,6 @@
 """Multi-hypothesis priors whose hypotheses are narrowed or widened: each
 variant ``s`` scales the σ of the hypotheses after a step's largest by ``s``
-(their covariance by s²), ``as`` every hypothesis' (the same as
+(their covariance by s²), ``a<s>`` every hypothesis' (the same as
 ``graph.hypothesis_correlation_steps`` = 15 s²). Each is ``isam2:mh`` so
 scaled, against ``isam2:fix`` and ``isam2:mh``.
 
@@ -30,9 +30,8 @@ class ScaledMixture(pf.MixtureFix):
     """``MixtureFix`` whose hypotheses' covariances are scaled by ``s²``:
     all of them (``every``) or those after the largest."""
 
-    def __init__(self, base: pf.MixtureFix, s: float, every: bool) -> None:
-        vars(self).update(vars(base))
-        self.s, self.every = s, every
+    s: float = 1.0
+    every: bool = False
 
     def mixture(self, evidence, aerial_map):
         mix, fix, reason = super().mixture(evidence, aerial_map)
@@ -48,7 +47,9 @@ def factory(spec: str):
     s = float(spec.removeprefix("a"))
 
     def model_of(cfg):
-        return ScaledMixture(pf.MixtureFix.from_config(cfg.graph, cfg.ppf), s, every)
+        model = ScaledMixture.from_config(cfg.graph, cfg.ppf)
+        model.s, model.every = s, every
+        return model
 
     return graph_method(model_of)
 

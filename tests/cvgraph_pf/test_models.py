@@ -262,7 +262,8 @@ def test_the_hypotheses_may_have_their_own_correlated_fix_inflation():
         .priors(evidence, None, prior)
         .priors
     )
-    # (4/10 + 1) and (4/5 + 1) per axis, times 3 by the fix model, times 0.5 by its own.
+    # (4/10 + 1) and (4/5 + 1) per axis, times the fix model's 3, or times the
+    # mixture's own 0.5 in its place.
     np.testing.assert_allclose(same.covs, [np.eye(2) * 4.2, np.eye(2) * 5.4])
     np.testing.assert_allclose(own.covs, [np.eye(2) * 0.7, np.eye(2) * 0.9])
     assert fm.correlation_steps == 3.0  # the fix model it was given is untouched
