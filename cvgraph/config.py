@@ -174,8 +174,9 @@ class GraphConfig:
     # kernel (kernel) or under the plain Gaussian (gaussian; see MixturePrior)
     choose_by: str = "gaussian"
     # the mh hypotheses' correlated-fix inflation in place of correlation_steps
-    # (None: the same; a study lever, see README "Estimator × measurement model")
-    hypothesis_correlation_steps: float | None = None
+    # (None: the same; 7.35 = 15 × 0.7², chosen on development cities, see
+    # README "Estimator × measurement model")
+    hypothesis_correlation_steps: float | None = 7.35
     # capf in a graph: a beside-running filter's per-step site (filter, with
     # capf_particles, None: filter.n_particles) or the grid site (README)
     capf_site: str = "filter"
@@ -219,6 +220,10 @@ class ImuConfig:
     # Restart iSAM2 every this many keys from the newest key's joint marginal
     # (None: hold the whole drive, its step cost growing; imu.ImuLocalizer).
     window_steps: int | None = 50
+    # imu:mh's hypotheses' correlated-fix inflation (None: the velocity
+    # graphs', graph.hypothesis_correlation_steps); the fix model's 15, which
+    # development cities chose for this chain (README "The raw-IMU graph")
+    hypothesis_correlation_steps: float | None = 15.0
 
 
 @dataclass

@@ -113,7 +113,7 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
     if spec == "dr":
         return DeadReckoning()
     estimator, _, model_name = spec.partition(":")
-    model = MODELS[model_name](cfg)
+    model = MODELS[model_name](_model_config(cfg, estimator))
     if estimator == "pf":
         return pf.ParticleFilter.from_config(cfg.filter, amap, model, rng)
     if model_name == "capf" and cfg.graph.capf_site == "filter":
@@ -135,6 +135,15 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
     return FactorGraphLocalizer.from_config(
         cfg.graph, GRAPH_MODES[estimator], step_s, cfg.ppf, model, amap
     )
+
+
+def _model_config(cfg, estimator: str):
+    """The config ``estimator``'s model is built from: the IMU chain's ``mh``
+    hypotheses take ``imu.hypothesis_correlation_steps`` where it is set."""
+    steps = cfg.imu.hypothesis_correlation_steps
+    if estimator != "imu" or steps is None:
+        return cfg
+    return replace(cfg, graph=replace(cfg.graph, hypothesis_correlation_steps=steps))
 
 
 def capf_filter_site(cfg, amap, capf, rng) -> pf.FilterSite:

@@ -87,6 +87,26 @@ def test_the_imu_graph_takes_capf_on_the_configured_site(site):
     assert isinstance(est.model, pf.FilterSite if site == "filter" else pf.CAPF)
 
 
+def test_the_imu_chains_hypotheses_take_their_own_inflation():
+    # The velocity graphs' and the filter's mh hypotheses are inflated by
+    # graph.hypothesis_correlation_steps, the IMU chain's by its own setting;
+    # null hands it the graph's.
+    amap = pf.AerialMap(np.zeros((1, 2)), np.zeros((1, 2)))
+    rng = np.random.default_rng(0)
+
+    def steps(name, sets=()):
+        est = methods.build(name, load_config(None, list(sets)), amap, rng, 0.2)
+        model = getattr(est, "model", None) or est.likelihood
+        return model.fixes.correlation_steps
+
+    assert steps("isam2:mh") == steps("pf:mh") == 7.35
+    assert steps("imu:mh") == 15.0
+    assert steps("imu:mh", ["imu.hypothesis_correlation_steps=4"]) == 4.0
+    assert steps("imu:mh", ["imu.hypothesis_correlation_steps=null"]) == 7.35
+    assert steps("isam2:mh", ["graph.hypothesis_correlation_steps=null"]) == 15.0
+    assert steps("imu:fix") == steps("isam2:fix") == 15.0
+
+
 @pytest.mark.parametrize("bad", ["ekf", "pf:gps", "ekf:capf", "pf"])
 def test_an_unknown_method_names_what_is_known(bad):
     with pytest.raises(CvgraphError, match=r"unknown method.*ESTIMATOR:MODEL"):
