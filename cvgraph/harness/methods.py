@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 
 import cvgraph_pf as pf
+from cvgraph_pf._validate import positive
 
 from ..errors import CvgraphError
 from ..graph import FactorGraphLocalizer
@@ -143,6 +144,7 @@ def _model_config(cfg, estimator: str):
     steps = cfg.imu.hypothesis_correlation_steps
     if estimator != "imu" or steps is None:
         return cfg
+    steps = positive(steps, "imu.hypothesis_correlation_steps")
     return replace(cfg, graph=replace(cfg.graph, hypothesis_correlation_steps=steps))
 
 

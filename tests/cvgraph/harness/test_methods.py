@@ -105,6 +105,8 @@ def test_the_imu_chains_hypotheses_take_their_own_inflation():
     assert steps("imu:mh", ["imu.hypothesis_correlation_steps=null"]) == 7.35
     assert steps("isam2:mh", ["graph.hypothesis_correlation_steps=null"]) == 15.0
     assert steps("imu:fix") == steps("isam2:fix") == 15.0
+    with pytest.raises(CvgraphError, match=r"imu\.hypothesis_correlation_steps"):
+        steps("imu:mh", ["imu.hypothesis_correlation_steps=0"])
 
 
 @pytest.mark.parametrize("bad", ["ekf", "pf:gps", "ekf:capf", "pf"])
