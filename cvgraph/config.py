@@ -173,9 +173,7 @@ class GraphConfig:
     # which hypothesis a position takes: the one of least cost under the
     # kernel (kernel) or under the plain Gaussian (gaussian; see MixturePrior)
     choose_by: str = "gaussian"
-    # the mh hypotheses' correlated-fix inflation in place of correlation_steps
-    # (None: the same; 7.35 = 15 × 0.7², chosen on development cities, see
-    # README "Estimator × measurement model")
+    # mh hypotheses' own correlated-fix inflation (None: correlation_steps; README)
     hypothesis_correlation_steps: float | None = 7.35
     # capf in a graph: a beside-running filter's per-step site (filter, with
     # capf_particles, None: filter.n_particles) or the grid site (README)
@@ -220,26 +218,19 @@ class ImuConfig:
     # Restart iSAM2 every this many keys from the newest key's joint marginal
     # (None: hold the whole drive, its step cost growing; imu.ImuLocalizer).
     window_steps: int | None = 50
-    # imu:mh's hypotheses' correlated-fix inflation (None: the velocity
-    # graphs', graph.hypothesis_correlation_steps); the fix model's 15, which
-    # development cities chose for this chain (README "The raw-IMU graph")
+    # imu:mh's own hypotheses' inflation (None: graph's; README "raw-IMU graph")
     hypothesis_correlation_steps: float | None = 15.0
+
+
+# what `cvgraph compare` runs unless told otherwise
+COMPARED = ("dr", "ppf", "capf", "fg-isam2", "fg-fixed-lag", "fg-smoother")
 
 
 @dataclass
 class CompareConfig:
     """``cvgraph compare``."""
 
-    methods: list[str] = field(
-        default_factory=lambda: [
-            "dr",
-            "ppf",
-            "capf",
-            "fg-isam2",
-            "fg-fixed-lag",
-            "fg-smoother",
-        ]
-    )
+    methods: list[str] = field(default_factory=lambda: list(COMPARED))
     # Extra estimators: name -> "module:callable" taking (cfg, aerial_map, rng).
     custom: dict[str, str] = field(default_factory=dict)
     # Step a particle filter's runs together (same numbers, run for run; the
