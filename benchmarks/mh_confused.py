@@ -1,0 +1,70 @@
+"""Multi-hypothesis priors that drop a step's later hypotheses when its
+largest cluster lies far from the graph's prediction: where retrieval's
+strongest answer is hundreds of metres off, the step's evidence is taken
+as confused, and the step is left to the largest alone (which the kernel
+then rejects, as ``fix`` would). Each variant ``D`` (metres) is
+``isam2:mh`` so treated, against ``isam2:fix`` and ``isam2:mh``.
+
+    CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/mh_confused.py \\
+        --regime hard --seeds 7,8,9 --variants 100,200,300 --nees
+
+Measured (stop 39; repetitive city, development seeds 7 / 8 / 9, 5 runs,
+the hypotheses at 7.35; mean error m, complete / test): isam2:fix 5.25 /
+6.02, 5.19 / 6.06, 5.32 / 6.40; isam2:mh 4.25 / 4.78, 4.38 / 5.07, 4.61 /
+5.37; D = 100 m 4.62 / 5.17, 4.62 / 5.41, 4.82 / 5.80; D = 200 m 4.59 /
+4.97, 4.57 / 5.24, 4.76 / 5.48; D = 300 m 4.55 / 4.83, 4.53 / 5.12, 4.74 /
+5.45 (NEES ≤ 5.99 on 0.94–0.98 of steps each). Every threshold loses on
+every city, less the farther it is: the steps whose largest is far hold
+more right later clusters than near aliases, as the alias study found
+(``mh_aliases.py``), so ``mh`` keeps them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+from _regimes import graph_method, variant_study
+
+import cvgraph_pf as pf
+
+
+class ConfusedMixtureFix:
+    """``base`` (a ``MixtureFix``) whose later hypotheses are dropped on a
+    step whose largest lies more than ``far_m`` from the prediction."""
+
+    needs_prediction = True
+
+    def __init__(self, base: pf.MixtureFix, far_m: float) -> None:
+        self.base, self.far_m = base, far_m
+
+    def priors(self, evidence, aerial_map, predicted):
+        answer = self.base.priors(evidence, aerial_map, predicted)
+        if not answer.priors:
+            return answer
+        (mix,) = answer.priors
+        off = np.linalg.norm(mix.means[0] - np.asarray(predicted.mean))
+        if off <= self.far_m or len(mix.means) == 1:
+            return answer
+        alone = replace(
+            mix, means=mix.means[:1], covs=mix.covs[:1], weights=mix.weights[:1]
+        )
+        return pf.Priors((alone,), answer.fix, answer.reason)
+
+
+def factory(spec: str):
+    return graph_method(
+        lambda cfg: ConfusedMixtureFix(
+            pf.MixtureFix.from_config(cfg.graph, cfg.ppf), float(spec)
+        )
+    )
+
+
+def main() -> None:
+    variant_study(
+        __doc__, "isam2:mh-far", factory, "100,200,300", ["isam2:fix", "isam2:mh"]
+    )
+
+
+if __name__ == "__main__":
+    main()
