@@ -21,35 +21,26 @@ more right later clusters than near aliases, as the alias study found
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 from _regimes import graph_method, variant_study
+from mh_gate import PrunedMixtureFix
 
 import cvgraph_pf as pf
 
 
-class ConfusedMixtureFix:
-    """``base`` (a ``MixtureFix``) whose later hypotheses are dropped on a
-    step whose largest lies more than ``far_m`` from the prediction."""
+class ConfusedMixtureFix(PrunedMixtureFix):
+    """Later hypotheses dropped on a step whose largest lies more than
+    ``far_m`` from the prediction; the largest keeps its own weight."""
 
-    needs_prediction = True
+    renormalise = False
 
     def __init__(self, base: pf.MixtureFix, far_m: float) -> None:
-        self.base, self.far_m = base, far_m
+        super().__init__(base)
+        self.far_m = far_m
 
-    def priors(self, evidence, aerial_map, predicted):
-        answer = self.base.priors(evidence, aerial_map, predicted)
-        if not answer.priors:
-            return answer
-        (mix,) = answer.priors
+    def keep(self, mix, predicted) -> np.ndarray:
         off = np.linalg.norm(mix.means[0] - np.asarray(predicted.mean))
-        if off <= self.far_m or len(mix.means) == 1:
-            return answer
-        alone = replace(
-            mix, means=mix.means[:1], covs=mix.covs[:1], weights=mix.weights[:1]
-        )
-        return pf.Priors((alone,), answer.fix, answer.reason)
+        return np.full(len(mix.means), off <= self.far_m)
 
 
 def factory(spec: str):

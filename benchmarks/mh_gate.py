@@ -41,20 +41,43 @@ from _regimes import graph_method, variant_study
 import cvgraph_pf as pf
 
 
-class GatedMixtureFix:
-    """``base`` (a ``MixtureFix``) whose hypotheses after the largest must lie
-    within ``g2`` of the prediction (see the module's docstring)."""
+class PrunedMixtureFix:
+    """``base`` (a ``MixtureFix``) whose hypotheses after the largest are kept
+    only where ``keep(mix, predicted)`` says; the kept weights are scaled
+    back to the mixture's total when ``renormalise``."""
 
     needs_prediction = True
+    renormalise = True
 
-    def __init__(self, base: pf.MixtureFix, g2: float, raw: bool = False) -> None:
-        self.base, self.g2, self.raw = base, g2, raw
+    def __init__(self, base: pf.MixtureFix) -> None:
+        self.base = base
+
+    def keep(self, mix, predicted) -> np.ndarray:
+        raise NotImplementedError
 
     def priors(self, evidence, aerial_map, predicted):
         answer = self.base.priors(evidence, aerial_map, predicted)
         if not answer.priors:
             return answer
         (mix,) = answer.priors
+        keep = np.asarray(self.keep(mix, predicted), dtype=bool)
+        keep[0] = True  # the largest is the fix model's one, under its kernel
+        weights = mix.weights[keep]
+        if self.renormalise:
+            weights = weights * mix.weights.sum() / weights.sum()
+        kept = replace(mix, means=mix.means[keep], covs=mix.covs[keep], weights=weights)
+        return pf.Priors((kept,), answer.fix, answer.reason)
+
+
+class GatedMixtureFix(PrunedMixtureFix):
+    """Hypotheses after the largest kept only within ``g2`` of the
+    prediction (see the module's docstring)."""
+
+    def __init__(self, base: pf.MixtureFix, g2: float, raw: bool = False) -> None:
+        super().__init__(base)
+        self.g2, self.raw = g2, raw
+
+    def keep(self, mix, predicted) -> np.ndarray:
         mu, cov = np.asarray(predicted.mean), np.asarray(predicted.cov)
         d = mix.means - mu
         # raw: a fix's one-step covariance, before the correlated-fix inflation
@@ -65,13 +88,7 @@ class GatedMixtureFix:
                 for r, c in zip(d, mix.covs, strict=True)
             ]
         )
-        keep = g2 <= self.g2
-        keep[0] = True  # the largest is the fix model's one, under its kernel
-        weights = mix.weights[keep] * mix.weights.sum() / mix.weights[keep].sum()
-        gated = replace(
-            mix, means=mix.means[keep], covs=mix.covs[keep], weights=weights
-        )
-        return pf.Priors((gated,), answer.fix, answer.reason)
+        return g2 <= self.g2
 
 
 def factory(spec: str):
