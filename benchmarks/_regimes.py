@@ -63,12 +63,13 @@ def variant_study(
     registered as ``prefix`` + its spec with ``/`` as ``-`` from
     ``factory(spec)``), ``--nees``, ``--seeds`` and ``--regime`` (development
     seed 7 of the hard city by default), and their error table beside
-    ``baselines``."""
+    ``baselines`` (``--baselines`` other methods, or none)."""
     ap = study_parser(doc, "7", "hard")
     ap.add_argument("--variants", default=variants)
     ap.add_argument("--nees", action="store_true", help="also NEES and ±3σ shares")
+    ap.add_argument("--baselines", default=",".join(baselines), help="'' for none")
     args = ap.parse_args()
-    names = list(baselines)
+    names = [b for b in args.baselines.split(",") if b]
     for v in args.variants.split(","):
         name = prefix + v.replace("/", "-")
         methods.register(name, factory(v), timed=True)

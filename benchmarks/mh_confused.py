@@ -3,7 +3,8 @@ largest cluster lies far from the graph's prediction: where retrieval's
 strongest answer is hundreds of metres off, the step's evidence is taken
 as confused, and the step is left to the largest alone (which the kernel
 then rejects, as ``fix`` would). Each variant ``D`` (metres) is
-``isam2:mh`` so treated, against ``isam2:fix`` and ``isam2:mh``.
+``isam2:mh`` so treated (``imu/D``: ``imu:mh``), against ``isam2:fix`` and
+``isam2:mh``.
 
     CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/mh_confused.py \\
         --regime hard --seeds 7,8,9 --variants 100,200,300 --nees
@@ -17,6 +18,11 @@ the hypotheses at 7.35; mean error m, complete / test): isam2:fix 5.25 /
 every city, less the farther it is: the steps whose largest is far hold
 more right later clusters than near aliases, as the alias study found
 (``mh_aliases.py``), so ``mh`` keeps them.
+
+For the IMU chain (stop 40, ``--variants imu/100,imu/300 --baselines ''``,
+the same seeds; its hypotheses at 15): imu:mh 1.83 / 2.51, 1.67 / 2.70,
+1.89 / 3.38; D = 100 m 2.03 / 2.70, 1.78 / 3.07, 1.98 / 3.59; D = 300 m
+2.00 / 2.53, 1.77 / 2.70, 1.93 / 3.51 — a loss or a tie on every drive.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from _regimes import graph_method, variant_study
 from mh_gate import PrunedMixtureFix
 
 import cvgraph_pf as pf
+from cvgraph.harness import methods
 
 
 class ConfusedMixtureFix(PrunedMixtureFix):
@@ -44,16 +51,30 @@ class ConfusedMixtureFix(PrunedMixtureFix):
 
 
 def factory(spec: str):
-    return graph_method(
-        lambda cfg: ConfusedMixtureFix(
-            pf.MixtureFix.from_config(cfg.graph, cfg.ppf), float(spec)
+    """``D`` or ``isam2/D``: ``isam2:mh`` so treated; ``imu/D``: ``imu:mh``."""
+    estimator, _, far = spec.rpartition("/")
+    if estimator in ("", "isam2"):
+        return graph_method(
+            lambda cfg: ConfusedMixtureFix(
+                pf.MixtureFix.from_config(cfg.graph, cfg.ppf), float(far)
+            )
         )
-    )
+
+    def build(cfg, amap, rng, step_s):
+        chain = methods.build("imu:mh", cfg, amap, rng, step_s)
+        chain.model = ConfusedMixtureFix(chain.model, float(far))
+        return chain
+
+    return build
 
 
 def main() -> None:
     variant_study(
-        __doc__, "isam2:mh-far", factory, "100,200,300", ["isam2:fix", "isam2:mh"]
+        __doc__,
+        "mh-far:",
+        factory,
+        "100,200,300",
+        ["isam2:fix", "isam2:mh"],
     )
 
 

@@ -220,6 +220,8 @@ class ImuConfig:
     window_steps: int | None = 50
     # imu:mh's own hypotheses' inflation (None: graph's; README "raw-IMU graph")
     hypothesis_correlation_steps: float | None = 15.0
+    # imu:mh's hypotheses assigned again over this many keys (None: committed)
+    redecide_steps: int | None = None
 
 
 # what `cvgraph compare` runs unless told otherwise

@@ -95,13 +95,19 @@ class MixturePrior:
             return self._with_null(consts - 0.5 * maha2).argmax(axis=1)
         return self._terms(consts, maha2).argmax(axis=1)
 
+    def choice_at(self, point: np.ndarray) -> int | None:
+        """The index of the hypothesis ``point (2,)`` is assigned by
+        ``choose_by``, or None for the null."""
+        consts, maha2 = self._parts(np.asarray(point, dtype=np.float64)[None])
+        c = int(self._chosen(consts, maha2)[0])
+        return None if c == len(self.weights) else c
+
     def chosen_at(self, point: np.ndarray) -> PositionPrior | None:
         """The hypothesis ``point (2,)`` is assigned (as a max-mixture factor
         at that estimate would choose it, by ``choose_by``) as a
         ``PositionPrior`` under the kernel, or None when it is the null."""
-        consts, maha2 = self._parts(np.asarray(point, dtype=np.float64)[None])
-        c = int(self._chosen(consts, maha2)[0])
-        if c == len(self.weights):
+        c = self.choice_at(point)
+        if c is None:
             return None
         return PositionPrior(
             self.means[c], self.covs[c], self.kernel, self.kernel_width

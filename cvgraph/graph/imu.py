@@ -77,6 +77,13 @@ class ImuLocalizer:
     key's joint marginal (pose, velocity, bias), so that a step's cost stays
     that of a short drive; None holds the whole drive, whose relinearisations
     then touch ever more keys (steps of 0.2–0.4 s late in a synthcity drive).
+
+    ``redecide_steps``: a mixture's hypothesis is committed at the IMU's
+    prediction of its key; with this set, after each update the mixtures of
+    the last that many keys (since the current iSAM2 started) are assigned
+    again at their keys' new estimates, and a key whose choice changed has its
+    factor swapped (iSAM2's factor removal) — a max-mixture's re-choice, made
+    once per step in Python instead of at every relinearisation. None: never.
     """
 
     def __init__(
@@ -84,11 +91,16 @@ class ImuLocalizer:
         noise: ImuNoise | None = None,
         kernel: str | None = None,
         window_steps: int | None = None,
+        redecide_steps: int | None = None,
     ) -> None:
         if window_steps is not None:
             window_steps = positive_int(window_steps, "imu.window_steps")
+        if redecide_steps is not None:
+            redecide_steps = positive_int(redecide_steps, "imu.redecide_steps")
         self.noise = noise or ImuNoise()
         self.kernel, self.window_steps = kernel, window_steps
+        self.redecide_steps = redecide_steps
+        self.redecisions = 0  # factor swaps made by the re-choice
         self._params = _params(self.noise)
 
     def start(
@@ -107,6 +119,7 @@ class ImuLocalizer:
         v0 = np.zeros(3) if velocity is None else np.asarray(velocity, float)
         v_sigma = 1000.0 if velocity is None else velocity_sigma
         self._anchor = 0  # the key the current iSAM2 started from
+        self._mixed: list[list] = []  # [key, mixture, choice, factor index]
         params = gtsam.ISAM2Params()
         params.setFactorization("QR")  # bias sigmas of 1e-6 make Cholesky fragile
         # Back-substitute only where the update moved the solution by > 1 cm:
@@ -213,18 +226,27 @@ class ImuLocalizer:
             )
         if fix is not None:
             graph.add(self._gps(k, fix, fix_cov, self.kernel, None))
+        mixed = []  # this key's mixtures: [key, mixture, choice, factor slot]
         for prior in priors:
             if isinstance(prior, MixturePrior):
-                # Committed at the IMU's prediction, never chosen again: a
-                # max-mixture factor would cost a Python call per relinearisation.
-                prior = prior.chosen_at(pred.pose().translation()[:2])
-                if prior is None:
-                    continue
+                # Committed at the IMU's prediction (a max-mixture factor would
+                # cost a Python call per relinearisation); redecide_steps
+                # assigns it again once per step.
+                c = prior.choice_at(pred.pose().translation()[:2])
+                mixed.append([k, prior, c, None if c is None else graph.size()])
+                if c is not None:
+                    graph.add(self._hypothesis(k, prior, c))
+                continue
             graph.add(
                 self._gps(k, prior.mean, prior.cov, prior.kernel, prior.kernel_width)
             )
         try:
-            self._isam.update(graph, values)
+            added = self._isam.update(graph, values).getNewFactorsIndices()
+            for m in mixed:
+                m[3] = None if m[3] is None else added[m[3]]
+            self._mixed += mixed
+            if self.redecide_steps is not None:
+                self._redecide(k)
             # The latest key only: the whole estimate would grow with the drive.
             pose = self._isam.calculateEstimatePose3(X(k))
             velocity = self._isam.calculateEstimateVector(V(k))
@@ -237,6 +259,33 @@ class ImuLocalizer:
         if self.window_steps is not None and k - self._anchor >= self.window_steps:
             self._restart()
         return belief
+
+    def _redecide(self, k: int) -> None:
+        """Assign the last ``redecide_steps`` keys' mixtures again at their
+        keys' estimates, swapping the factors of those whose choice changed."""
+        first = max(k - self.redecide_steps, self._anchor + 1)
+        self._mixed = [m for m in self._mixed if m[0] >= first]
+        graph, remove, swapped, changed = gtsam.NonlinearFactorGraph(), [], [], 0
+        for m in self._mixed:
+            key, mix, choice, index = m
+            xy = self._isam.calculateEstimatePose3(X(key)).translation()[:2]
+            c = mix.choice_at(xy)
+            if c == choice:
+                continue
+            changed += 1
+            if index is not None:
+                remove.append(index)
+            m[2], m[3] = c, None
+            if c is not None:
+                m[3] = graph.size()
+                swapped.append(m)
+                graph.add(self._hypothesis(key, mix, c))
+        if not changed:
+            return
+        self.redecisions += changed
+        added = self._isam.update(graph, gtsam.Values(), remove).getNewFactorsIndices()
+        for m in swapped:
+            m[3] = added[m[3]]
 
     def predict(self, t: float, imu_t, acc, gyro) -> np.ndarray:
         """The position (2,) that the IMU samples since the last key predict
@@ -290,6 +339,7 @@ class ImuLocalizer:
         self._isam = gtsam.ISAM2(self._isam_params)
         self._isam.update(graph, at)
         self._anchor = k
+        self._mixed = []
 
     def _chord_heading(self, acc, gyro, dts) -> float | None:
         """The step's chord direction from its samples (``chord_heading``)."""
@@ -300,6 +350,10 @@ class ImuLocalizer:
             dts,
             float(forward),
         )
+
+    def _hypothesis(self, k: int, mix: MixturePrior, c: int):
+        """Hypothesis ``c`` of ``mix`` as key ``k``'s position factor."""
+        return self._gps(k, mix.means[c], mix.covs[c], mix.kernel, mix.kernel_width)
 
     @staticmethod
     def _gps(k: int, fix, fix_cov, kernel, width):

@@ -17,7 +17,7 @@ from cvgraph_pf import (
     Motion,
     PositionPrior,
 )
-from cvgraph_pf._validate import positive
+from cvgraph_pf._validate import positive, positive_int
 from cvgraph_pf.kernels import kernel_width
 
 from ..errors import CvgraphError
@@ -75,7 +75,8 @@ class ImuGraph:
     test weighs the ``relocaliser``'s fixes from the same evidence instead
     (none: never lost), and a re-anchor restarts the filter at the fix too,
     under the same ``max_jump_m``.
-    ``window_steps`` is the localizer's (``imu.window_steps``).
+    ``window_steps`` and ``redecide_steps`` are the localizer's
+    (``imu.window_steps``, ``imu.redecide_steps``).
     """
 
     GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
@@ -91,6 +92,7 @@ class ImuGraph:
         window_steps: int | None = None,
         max_jump_m: float | None = None,
         relocaliser=None,
+        redecide_steps: int | None = None,
     ) -> None:
         if not callable(getattr(model, "priors", None)):
             raise CvgraphError(
@@ -106,6 +108,9 @@ class ImuGraph:
                 f"imu.kernel_by: '{kernel_by}' is not one of {', '.join(KERNEL_BY)}"
             )
         self.kernel_by, self.window_steps = kernel_by, window_steps
+        if redecide_steps is not None:
+            redecide_steps = positive_int(redecide_steps, "imu.redecide_steps")
+        self.redecide_steps = redecide_steps
         if max_jump_m is not None:
             max_jump_m = positive(max_jump_m, "imu.reanchor_max_m")
         self.max_jump_m = max_jump_m
@@ -132,7 +137,11 @@ class ImuGraph:
         yaw = float(np.arctan2(v[1], v[0]))
         cov = np.eye(3)
         cov[:2, :2] = cov2
-        self._loc = ImuLocalizer(self.noise, window_steps=self.window_steps)
+        self._loc = ImuLocalizer(
+            self.noise,
+            window_steps=self.window_steps,
+            redecide_steps=self.redecide_steps,
+        )
         v_sigma = float(np.sqrt(np.trace(motion_cov) / 2 / len(deltas))) / dt + 0.1
         self._loc.start(seg.t0, np.r_[mean, 0.0], cov, v, yaw, v_sigma)
 

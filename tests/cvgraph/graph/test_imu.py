@@ -501,3 +501,51 @@ def test_a_windowed_imu_graph_restarts_from_its_marginal_and_changes_little():
     assert err[1] < 1.1 * err[0]
     with pytest.raises(CvgraphError, match=r"imu\.window_steps"):
         ImuLocalizer(window_steps=0)
+
+
+def _alias_then_truth(redecide_steps, n=20):
+    """4 s east at 10 m/s, noise-free IMU, through an ``ImuLocalizer`` started
+    10 m north of the truth (σ 10 m): each key a plain fix at the truth (σ
+    1 m) and a two-hypothesis mixture (σ 3 m), the truth and an alias 12 m
+    north of it. The last error, and each kept mixture's choice."""
+    loc = ImuLocalizer(
+        ImuNoise(gravity=9.81, gyro_bias_prior=1e-3), redecide_steps=redecide_steps
+    )
+    t_img = np.arange(n + 1) * 0.2
+    truth = np.c_[10.0 * t_img, np.zeros_like(t_img)]
+    t_imu = np.arange(0.0, t_img[-1], 0.01)
+    acc = np.tile([0.0, 0.0, 9.81], (len(t_imu), 1))
+    gyro = np.zeros((len(t_imu), 3))
+    cov = np.diag([100.0, 100.0, 1.0])
+    loc.start(0.0, np.r_[0.0, 10.0, 0.0], cov, np.r_[10.0, 0, 0], 0.0, 0.1)
+    for i in range(1, n + 1):
+        lo, hi = np.searchsorted(t_imu, [t_img[i - 1], t_img[i]])
+        mix = pf.MixturePrior(
+            np.array([truth[i], truth[i] + [0.0, 12.0]]),
+            np.array([np.eye(2) * 9.0] * 2),
+            np.array([0.5, 0.5]),
+            null_weight=0.01,
+            null_area=1e6,
+        )
+        b = loc.step(
+            t_img[i], t_imu[lo:hi], acc[lo:hi], gyro[lo:hi], truth[i], np.eye(2), (mix,)
+        )
+    return np.linalg.norm(b.mean - truth[-1]), [m[2] for m in loc._mixed], loc
+
+
+def test_a_committed_hypothesis_is_chosen_again_at_the_keys_new_estimate():
+    # The first key's prediction, 10 m north, lies nearer the alias; the
+    # plain fixes then pull the chain to the truth. Committed, key 1 keeps the
+    # alias (measured: 0.10 m off at the end); chosen again over the last 5
+    # keys, its factor is swapped once for the truth's (0.05 m).
+    err_kept, kept, loc = _alias_then_truth(None)
+    assert kept[0] == 1 and set(kept[1:]) == {0} and loc.redecisions == 0
+    err_again, again, loc = _alias_then_truth(5)
+    assert set(again) == {0} and len(again) == 6 and loc.redecisions == 1
+    assert err_again < 0.7 * err_kept
+    for bad in (
+        lambda: ImuLocalizer(redecide_steps=0),
+        lambda: ImuGraph(pf.MixtureFix(FixModel()), redecide_steps=-1),
+    ):
+        with pytest.raises(CvgraphError, match=r"imu\.redecide_steps"):
+            bad()
