@@ -222,6 +222,7 @@ class ImuConfig:
     hypothesis_correlation_steps: float | None = 15.0
     # imu:mh's hypotheses assigned again over this many keys (None: committed)
     redecide_steps: int | None = None
+    optimizer: str = "gauss-newton"  # iSAM2's step, or "dogleg" (imu.ImuLocalizer)
 
 
 # what `cvgraph compare` runs unless told otherwise

@@ -16,11 +16,13 @@ from cvgraph_pf import (
     PositionPrior,
     settings_for,
 )
-from cvgraph_pf._validate import positive_int
+from cvgraph_pf._validate import one_of, positive_int
 
 from ..errors import CvgraphError
 from .noise import gaussian, robust
 from .vehicle import chord_heading, nhc_factor, plane_factor
+
+OPTIMIZERS = ("gauss-newton", "dogleg")  # ImuLocalizer's iSAM2 step
 
 
 @dataclass
@@ -84,6 +86,10 @@ class ImuLocalizer:
     again at their keys' new estimates, and a key whose choice changed has its
     factor swapped (iSAM2's factor removal) — a max-mixture's re-choice, made
     once per step in Python instead of at every relinearisation. None: never.
+
+    ``optimizer``: iSAM2's step, ``"gauss-newton"`` or ``"dogleg"`` (Powell's
+    trust region, which bounds a step where fixes far off pull the stiff
+    chain hard, as the paper's untrusted Gaussian does).
     """
 
     def __init__(
@@ -92,6 +98,7 @@ class ImuLocalizer:
         kernel: str | None = None,
         window_steps: int | None = None,
         redecide_steps: int | None = None,
+        optimizer: str = "gauss-newton",
     ) -> None:
         if window_steps is not None:
             window_steps = positive_int(window_steps, "imu.window_steps")
@@ -100,6 +107,7 @@ class ImuLocalizer:
         self.noise = noise or ImuNoise()
         self.kernel, self.window_steps = kernel, window_steps
         self.redecide_steps = redecide_steps
+        self.optimizer = one_of(optimizer, OPTIMIZERS, "imu.optimizer")
         self.redecisions = 0  # factor swaps made by the re-choice
         self._params = _params(self.noise)
 
@@ -126,9 +134,13 @@ class ImuLocalizer:
         # at the default 1 mm the whole drive is revisited every step and the
         # step's cost grows with the drive (9.5 ms after 1500 synthcity steps,
         # 2.9 ms with 1 cm, the same track to the millimetre).
-        gauss_newton = gtsam.ISAM2GaussNewtonParams()
-        gauss_newton.setWildfireThreshold(0.01)
-        params.setOptimizationParams(gauss_newton)
+        step = (
+            gtsam.ISAM2DoglegParams()
+            if self.optimizer == "dogleg"
+            else gtsam.ISAM2GaussNewtonParams()
+        )
+        step.setWildfireThreshold(0.01)
+        params.setOptimizationParams(step)
         self._isam_params = params
         self._isam = gtsam.ISAM2(params)
         graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()

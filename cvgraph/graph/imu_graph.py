@@ -17,11 +17,11 @@ from cvgraph_pf import (
     Motion,
     PositionPrior,
 )
-from cvgraph_pf._validate import positive, positive_int
+from cvgraph_pf._validate import one_of, positive, positive_int
 from cvgraph_pf.kernels import kernel_width
 
 from ..errors import CvgraphError
-from .imu import ImuLocalizer, ImuNoise
+from .imu import OPTIMIZERS, ImuLocalizer, ImuNoise
 
 # What a fix's kernel measures its disagreement against (ImuGraph's kernel_by).
 KERNEL_BY = ("fix", "innovation")
@@ -75,8 +75,9 @@ class ImuGraph:
     test weighs the ``relocaliser``'s fixes from the same evidence instead
     (none: never lost), and a re-anchor restarts the filter at the fix too,
     under the same ``max_jump_m``.
-    ``window_steps`` and ``redecide_steps`` are the localizer's
-    (``imu.window_steps``, ``imu.redecide_steps``).
+    ``window_steps``, ``redecide_steps`` and ``optimizer`` are the
+    localizer's (``imu.window_steps``, ``imu.redecide_steps``,
+    ``imu.optimizer``).
     """
 
     GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
@@ -93,6 +94,7 @@ class ImuGraph:
         max_jump_m: float | None = None,
         relocaliser=None,
         redecide_steps: int | None = None,
+        optimizer: str = "gauss-newton",
     ) -> None:
         if not callable(getattr(model, "priors", None)):
             raise CvgraphError(
@@ -111,6 +113,7 @@ class ImuGraph:
         if redecide_steps is not None:
             redecide_steps = positive_int(redecide_steps, "imu.redecide_steps")
         self.redecide_steps = redecide_steps
+        self.optimizer = one_of(optimizer, OPTIMIZERS, "imu.optimizer")
         if max_jump_m is not None:
             max_jump_m = positive(max_jump_m, "imu.reanchor_max_m")
         self.max_jump_m = max_jump_m
@@ -141,6 +144,7 @@ class ImuGraph:
             self.noise,
             window_steps=self.window_steps,
             redecide_steps=self.redecide_steps,
+            optimizer=self.optimizer,
         )
         v_sigma = float(np.sqrt(np.trace(motion_cov) / 2 / len(deltas))) / dt + 0.1
         self._loc.start(seg.t0, np.r_[mean, 0.0], cov, v, yaw, v_sigma)

@@ -133,6 +133,7 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
             max_jump_m=cfg.imu.reanchor_max_m,
             relocaliser=MODELS["fix"](cfg) if site else None,
             redecide_steps=cfg.imu.redecide_steps,
+            optimizer=cfg.imu.optimizer,
         )
     return FactorGraphLocalizer.from_config(
         cfg.graph, GRAPH_MODES[estimator], step_s, cfg.ppf, model, amap

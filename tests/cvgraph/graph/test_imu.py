@@ -549,3 +549,37 @@ def test_a_committed_hypothesis_is_chosen_again_at_the_keys_new_estimate():
     ):
         with pytest.raises(CvgraphError, match=r"imu\.redecide_steps"):
             bad()
+
+
+def _pulled_once(optimizer):
+    """2 s east at 10 m/s, noise-free IMU, a fix at the truth every key (σ 1
+    m) until the last, whose fix lies 100 m north (σ 0.1 m, no kernel): the
+    last key's belief after that one update."""
+    loc = ImuLocalizer(
+        ImuNoise(gravity=9.81, gyro_bias_prior=1e-3), optimizer=optimizer
+    )
+    t = np.arange(0.0, 2.01, 0.01)
+    acc, gyro = np.tile([0.0, 0.0, 9.81], (len(t), 1)), np.zeros((len(t), 3))
+    loc.start(0.0, np.zeros(3), np.eye(3) * 0.01, np.r_[10.0, 0, 0], 0.0, 0.1)
+    for k in range(1, 11):
+        lo, hi = np.searchsorted(t, [(k - 1) * 0.2, k * 0.2])
+        fix, cov = (
+            (np.r_[2.0 * k, 0.0], np.eye(2))
+            if k < 10
+            else ([20.0, 100.0], np.eye(2) * 0.01)
+        )
+        belief = loc.step(k * 0.2, t[lo:hi], acc[lo:hi], gyro[lo:hi], fix, cov)
+    return belief.mean - [20.0, 0.0]
+
+
+def test_a_dogleg_step_moves_a_pulled_chain_less_than_gauss_newton():
+    # Measured: Gauss–Newton's one step overshoots to (16.4, 5.8) m off the
+    # truth; Powell's dogleg, its trust region starting at 1, to (0.2, 1.7).
+    gn, dogleg = _pulled_once("gauss-newton"), _pulled_once("dogleg")
+    assert np.linalg.norm(dogleg) < 3.0 < 10.0 < np.linalg.norm(gn)
+    for bad in (
+        lambda: ImuLocalizer(optimizer="lm"),
+        lambda: ImuGraph(pf.MixtureFix(FixModel()), optimizer="lm"),
+    ):
+        with pytest.raises(CvgraphError, match=r"imu\.optimizer"):
+            bad()
