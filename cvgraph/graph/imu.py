@@ -256,8 +256,10 @@ class ImuLocalizer:
             added = self._isam.update(graph, values).getNewFactorsIndices()
             for m in mixed:
                 m[3] = None if m[3] is None else added[m[3]]
-            self._mixed += mixed
-            if self.redecide_steps is not None:
+            if self.redecide_steps is None:
+                self._mixed = mixed  # the newest key's only: nothing is redone
+            else:
+                self._mixed += mixed
                 self._redecide(k)
             # The latest key only: the whole estimate would grow with the drive.
             pose = self._isam.calculateEstimatePose3(X(k))

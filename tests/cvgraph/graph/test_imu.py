@@ -507,7 +507,7 @@ def _alias_then_truth(redecide_steps, n=20):
     """4 s east at 10 m/s, noise-free IMU, through an ``ImuLocalizer`` started
     10 m north of the truth (σ 10 m): each key a plain fix at the truth (σ
     1 m) and a two-hypothesis mixture (σ 3 m), the truth and an alias 12 m
-    north of it. The last error, and each kept mixture's choice."""
+    north of it. The last error, each held mixture's choice, the localizer."""
     loc = ImuLocalizer(
         ImuNoise(gravity=9.81, gyro_bias_prior=1e-3), redecide_steps=redecide_steps
     )
@@ -539,7 +539,7 @@ def test_a_committed_hypothesis_is_chosen_again_at_the_keys_new_estimate():
     # alias (measured: 0.10 m off at the end); chosen again over the last 5
     # keys, its factor is swapped once for the truth's (0.05 m).
     err_kept, kept, loc = _alias_then_truth(None)
-    assert kept[0] == 1 and set(kept[1:]) == {0} and loc.redecisions == 0
+    assert kept == [0] and loc.redecisions == 0  # only the newest key is held
     err_again, again, loc = _alias_then_truth(5)
     assert set(again) == {0} and len(again) == 6 and loc.redecisions == 1
     assert err_again < 0.7 * err_kept
