@@ -28,7 +28,11 @@ drive is where ``mh`` falls short): ``isam2:fix`` 5.70 / 6.48, ``isam2:mh``
 5.24 / 6.32, g² = 11.83 5.20 / 6.14, g² = 6 5.23 / 6.10 (÷ ``fix`` 0.98,
 0.95, 0.94 on the test drive): the gate removes part of the near-alias
 loss, not enough for 0.9, and no development city asks for it, so it
-is not adopted.
+is not adopted. Again with the hypotheses at 7.35 (stop 40, ``--seeds
+7,8,9 --variants 6/raw,11.83/raw,2``): isam2:mh 4.25 / 4.78, 4.38 / 5.07,
+4.61 / 5.37; 6/raw 4.27 / 4.80, 4.40 / 5.12, 4.60 / 5.39; 11.83/raw 4.25 /
+4.78, 4.38 / 5.07, 4.60 / 5.36; g² = 2 4.26 / 4.78, 4.39 / 5.08, 4.60 /
+5.36 — still nothing to choose.
 """
 
 from __future__ import annotations
