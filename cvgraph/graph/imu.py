@@ -108,7 +108,7 @@ class ImuLocalizer:
         self.kernel, self.window_steps = kernel, window_steps
         self.redecide_steps = redecide_steps
         self.optimizer = one_of(optimizer, OPTIMIZERS, "imu.optimizer")
-        self.redecisions = 0  # factor swaps made by the re-choice
+        self.redecisions = 0  # choices the re-choice changed (each a factor swap)
         self._params = _params(self.noise)
 
     def start(
