@@ -8,6 +8,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 
+import cvgraph_pf as pf
 from cvgraph.config import load_config
 from cvgraph.graph import FactorGraphLocalizer
 from cvgraph.harness import methods
@@ -40,6 +41,27 @@ def graph_method(
         return localizer.from_config(
             cfg.graph, mode, step_s, cfg.ppf, model_of(cfg), amap
         )
+
+    return build
+
+
+def mixture_method(spec: str, wrap: Callable):
+    """A method factory for a study of the ``mh`` mixture: ``spec`` is
+    ``E/…`` with E ``isam2`` (also when absent) or ``imu``, and the model is
+    ``wrap(cfg, mixture)`` around that estimator's own ``MixtureFix`` (the
+    IMU chain's with its own inflation)."""
+    estimator = spec.rpartition("/")[0] or "isam2"
+    if estimator == "isam2":
+        return graph_method(
+            lambda cfg: wrap(cfg, pf.MixtureFix.from_config(cfg.graph, cfg.ppf))
+        )
+    if estimator != "imu":
+        raise SystemExit(f"{spec}: the estimator is isam2 or imu, not {estimator}")
+
+    def build(cfg, amap, rng, step_s):
+        chain = methods.build("imu:mh", cfg, amap, rng, step_s)
+        chain.model = wrap(cfg, chain.model)
+        return chain
 
     return build
 

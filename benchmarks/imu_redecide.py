@@ -9,10 +9,12 @@ the prediction).
 
 Measured (stop 40; repetitive development seed 7, 5 runs; mean error m,
 complete / test): imu:fix 2.08 / 2.92, imu:mh 1.83 / 2.51, N = 5 and N = 50
-1.83 / 2.51 each. On repetitive seed 1 (one run, N = 50) 5 of 3411 steps'
-choices changed: the choice at the IMU's prediction is the one at the
-estimate. At N = 50 a step costs about 1.9 ms more (seed 7's complete
-drive, one run, median 1.10 → 2.95 ms).
+1.83 / 2.51 each; seeds 8 / 9 imu:mh 1.67 / 2.70, 1.89 / 3.38, N = 50 1.67 /
+2.68, 1.89 / 3.40. On repetitive seed 1 (one run, N = 50) 5 of 3411 steps'
+choices changed: the choice at the IMU's prediction is nearly always the one
+at the estimate. At N = 50 a step costs about 1.5 ms more (idle machine, one
+run each: median 1.52 → 3.05 ms on seed 7's complete drive, 1.08 → 2.57 on
+repetitive seed 1's).
 """
 
 from __future__ import annotations

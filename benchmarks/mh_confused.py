@@ -28,11 +28,10 @@ the same seeds; its hypotheses at 15): imu:mh 1.83 / 2.51, 1.67 / 2.70,
 from __future__ import annotations
 
 import numpy as np
-from _regimes import graph_method, variant_study
+from _regimes import mixture_method, variant_study
 from mh_gate import PrunedMixtureFix
 
 import cvgraph_pf as pf
-from cvgraph.harness import methods
 
 
 class ConfusedMixtureFix(PrunedMixtureFix):
@@ -52,20 +51,8 @@ class ConfusedMixtureFix(PrunedMixtureFix):
 
 def factory(spec: str):
     """``D`` or ``isam2/D``: ``isam2:mh`` so treated; ``imu/D``: ``imu:mh``."""
-    estimator, _, far = spec.rpartition("/")
-    if estimator in ("", "isam2"):
-        return graph_method(
-            lambda cfg: ConfusedMixtureFix(
-                pf.MixtureFix.from_config(cfg.graph, cfg.ppf), float(far)
-            )
-        )
-
-    def build(cfg, amap, rng, step_s):
-        chain = methods.build("imu:mh", cfg, amap, rng, step_s)
-        chain.model = ConfusedMixtureFix(chain.model, float(far))
-        return chain
-
-    return build
+    far = float(spec.rpartition("/")[2])
+    return mixture_method(spec, lambda cfg, base: ConfusedMixtureFix(base, far))
 
 
 def main() -> None:

@@ -24,33 +24,26 @@ chain stays above it on seeds 0 and 1 whatever is done about aliases.
 from __future__ import annotations
 
 import numpy as np
-from _regimes import graph_method, variant_study
+from _regimes import mixture_method, variant_study
 from mh_gate import PrunedMixtureFix
-from mh_steps import NEAR_M
+from mh_steps import NEAR_M, split_evidence
 
 import cvgraph_pf as pf
 from cvgraph.data.registry import resolve
 from cvgraph.descriptors.pipeline import ensure_descriptors
-from cvgraph.evidence.database import split_map
-from cvgraph.harness import methods
 
 
 def truth_by_query(cfg) -> dict[bytes, np.ndarray]:
     """Each drive query's true position, keyed by its descriptor's bytes as
-    the step's evidence holds it."""
+    the step's evidence (the one ``compare`` builds) holds it."""
     resolved = resolve("synthcity", cfg)
     ds = resolved.load()
     desc = ensure_descriptors(resolved, ds, cfg.train, progress=False)
     truth = {}
     for split in ("complete", "test"):
-        amap = split_map(
-            ds, split, resolved.aerial_variant, desc, cfg.evidence.database
-        )
-        seq = ds.split(split)
-        queries = desc.ground[np.isin(ds.drive.ids, seq.ids)]
-        for q, xy in zip(queries, seq.xy, strict=True):
-            key = np.ascontiguousarray(q, dtype=amap.compute_dtype).tobytes()
-            truth[key] = np.asarray(xy, dtype=np.float64)
+        seq, ev, _ = split_evidence(cfg, resolved, ds, desc, split)
+        for t, xy in enumerate(seq.xy):
+            truth[ev[t]._q.tobytes()] = np.asarray(xy, dtype=np.float64)
     return truth
 
 
@@ -74,26 +67,17 @@ class OracleMixtureFix(PrunedMixtureFix):
 
 
 def factory(spec: str):
-    estimator, _, rule = spec.rpartition("/")
-    cache: dict = {}
+    """``aliases`` / ``none``, or ``imu/aliases`` / ``imu/none``."""
+    rule = spec.rpartition("/")[2]
+    truths: dict = {}  # by city
 
     def oracle(cfg, base):
-        key = cfg.synthcity.seed
-        if key not in cache:
-            cache[key] = truth_by_query(cfg)
-        return OracleMixtureFix(base, cache[key], rule)
+        city = repr(cfg.synthcity)
+        if city not in truths:
+            truths[city] = truth_by_query(cfg)
+        return OracleMixtureFix(base, truths[city], rule)
 
-    if estimator in ("", "isam2"):
-        return graph_method(
-            lambda cfg: oracle(cfg, pf.MixtureFix.from_config(cfg.graph, cfg.ppf))
-        )
-
-    def build(cfg, amap, rng, step_s):
-        chain = methods.build("imu:mh", cfg, amap, rng, step_s)
-        chain.model = oracle(cfg, chain.model)
-        return chain
-
-    return build
+    return mixture_method(spec, oracle)
 
 
 if __name__ == "__main__":

@@ -26,6 +26,17 @@ OPTIMIZERS = ("gauss-newton", "dogleg")  # ImuLocalizer's iSAM2 step
 
 
 @dataclass
+class _Held:
+    """A key's mixture, the hypothesis it holds (None: the null) and that
+    hypothesis' factor's index in the iSAM2 (None: no factor)."""
+
+    key: int
+    mix: MixturePrior
+    choice: int | None
+    index: int | None = None
+
+
+@dataclass
 class ImuNoise:
     """Continuous-time IMU noise: white noise and bias random-walk sigmas
     (the walk's per sample), and the prior sigmas of the initial biases; and
@@ -127,7 +138,7 @@ class ImuLocalizer:
         v0 = np.zeros(3) if velocity is None else np.asarray(velocity, float)
         v_sigma = 1000.0 if velocity is None else velocity_sigma
         self._anchor = 0  # the key the current iSAM2 started from
-        self._mixed: list[list] = []  # [key, mixture, choice, factor index]
+        self._held: list[_Held] = []  # the mixtures a re-choice may revisit
         params = gtsam.ISAM2Params()
         params.setFactorization("QR")  # bias sigmas of 1e-6 make Cholesky fragile
         # Back-substitute only where the update moved the solution by > 1 cm:
@@ -238,28 +249,29 @@ class ImuLocalizer:
             )
         if fix is not None:
             graph.add(self._gps(k, fix, fix_cov, self.kernel, None))
-        mixed = []  # this key's mixtures: [key, mixture, choice, factor slot]
+        held, slots = [], []  # this key's mixtures; (held, place in graph)
         for prior in priors:
             if isinstance(prior, MixturePrior):
                 # Committed at the IMU's prediction (a max-mixture factor would
                 # cost a Python call per relinearisation); redecide_steps
                 # assigns it again once per step.
-                c = prior.choice_at(pred.pose().translation()[:2])
-                mixed.append([k, prior, c, None if c is None else graph.size()])
-                if c is not None:
-                    graph.add(self._hypothesis(k, prior, c))
+                h = _Held(k, prior, prior.choice_at(pred.pose().translation()[:2]))
+                if h.choice is not None:
+                    slots.append((h, graph.size()))
+                    graph.add(self._hypothesis(h))
+                held.append(h)
                 continue
             graph.add(
                 self._gps(k, prior.mean, prior.cov, prior.kernel, prior.kernel_width)
             )
         try:
             added = self._isam.update(graph, values).getNewFactorsIndices()
-            for m in mixed:
-                m[3] = None if m[3] is None else added[m[3]]
+            for h, slot in slots:
+                h.index = added[slot]
             if self.redecide_steps is None:
-                self._mixed = mixed  # the newest key's only: nothing is redone
+                self._held = held  # the newest key's only: nothing is redone
             else:
-                self._mixed += mixed
+                self._held += held
                 self._redecide(k)
             # The latest key only: the whole estimate would grow with the drive.
             pose = self._isam.calculateEstimatePose3(X(k))
@@ -278,28 +290,26 @@ class ImuLocalizer:
         """Assign the last ``redecide_steps`` keys' mixtures again at their
         keys' estimates, swapping the factors of those whose choice changed."""
         first = max(k - self.redecide_steps, self._anchor + 1)
-        self._mixed = [m for m in self._mixed if m[0] >= first]
-        graph, remove, swapped, changed = gtsam.NonlinearFactorGraph(), [], [], 0
-        for m in self._mixed:
-            key, mix, choice, index = m
-            xy = self._isam.calculateEstimatePose3(X(key)).translation()[:2]
-            c = mix.choice_at(xy)
-            if c == choice:
+        self._held = [h for h in self._held if h.key >= first]
+        graph, remove, slots, changed = gtsam.NonlinearFactorGraph(), [], [], 0
+        for h in self._held:
+            xy = self._isam.calculateEstimatePose3(X(h.key)).translation()[:2]
+            c = h.mix.choice_at(xy)
+            if c == h.choice:
                 continue
             changed += 1
-            if index is not None:
-                remove.append(index)
-            m[2], m[3] = c, None
+            if h.index is not None:
+                remove.append(h.index)
+            h.choice, h.index = c, None
             if c is not None:
-                m[3] = graph.size()
-                swapped.append(m)
-                graph.add(self._hypothesis(key, mix, c))
+                slots.append((h, graph.size()))
+                graph.add(self._hypothesis(h))
         if not changed:
             return
         self.redecisions += changed
         added = self._isam.update(graph, gtsam.Values(), remove).getNewFactorsIndices()
-        for m in swapped:
-            m[3] = added[m[3]]
+        for h, slot in slots:
+            h.index = added[slot]
 
     def predict(self, t: float, imu_t, acc, gyro) -> np.ndarray:
         """The position (2,) that the IMU samples since the last key predict
@@ -353,7 +363,7 @@ class ImuLocalizer:
         self._isam = gtsam.ISAM2(self._isam_params)
         self._isam.update(graph, at)
         self._anchor = k
-        self._mixed = []
+        self._held = []
 
     def _chord_heading(self, acc, gyro, dts) -> float | None:
         """The step's chord direction from its samples (``chord_heading``)."""
@@ -365,9 +375,12 @@ class ImuLocalizer:
             float(forward),
         )
 
-    def _hypothesis(self, k: int, mix: MixturePrior, c: int):
-        """Hypothesis ``c`` of ``mix`` as key ``k``'s position factor."""
-        return self._gps(k, mix.means[c], mix.covs[c], mix.kernel, mix.kernel_width)
+    def _hypothesis(self, h: _Held):
+        """The hypothesis ``h`` holds as its key's position factor."""
+        m = h.mix
+        return self._gps(
+            h.key, m.means[h.choice], m.covs[h.choice], m.kernel, m.kernel_width
+        )
 
     @staticmethod
     def _gps(k: int, fix, fix_cov, kernel, width):

@@ -530,7 +530,7 @@ def _alias_then_truth(redecide_steps, n=20):
         b = loc.step(
             t_img[i], t_imu[lo:hi], acc[lo:hi], gyro[lo:hi], truth[i], np.eye(2), (mix,)
         )
-    return np.linalg.norm(b.mean - truth[-1]), [m[2] for m in loc._mixed], loc
+    return np.linalg.norm(b.mean - truth[-1]), [h.choice for h in loc._held], loc
 
 
 def test_a_committed_hypothesis_is_chosen_again_at_the_keys_new_estimate():
