@@ -40,7 +40,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from _regimes import graph_method, variant_study
+from _regimes import mixture_method, variant_study
 
 import cvgraph_pf as pf
 
@@ -96,11 +96,13 @@ class GatedMixtureFix(PrunedMixtureFix):
 
 
 def factory(spec: str):
-    g2, *raw = spec.split("/")
-    return graph_method(
-        lambda cfg: GatedMixtureFix(
-            pf.MixtureFix.from_config(cfg.graph, cfg.ppf), float(g2), raw == ["raw"]
-        )
+    """``g2`` or ``g2/raw``, for ``isam2:mh``; ``imu/…`` for ``imu:mh``."""
+    imu = spec.startswith("imu/")
+    rest = spec.removeprefix("imu/")
+    g2, *raw = rest.split("/")
+    return mixture_method(
+        "imu/" if imu else "isam2/",
+        lambda cfg, base: GatedMixtureFix(base, float(g2), raw == ["raw"]),
     )
 
 

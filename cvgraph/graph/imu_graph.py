@@ -165,11 +165,12 @@ class ImuGraph:
                 seg, self._prior.mean, self._prior.cov, [motion.delta], motion.cov
             )
         priors = ()
-        predicted = Gaussian(self._last.mean, self._last.cov + motion.cov)
+        # Where the IMU puts this key (the step below reuses the integration);
+        # the spread is the last belief's widened by the motion's.
+        ahead = self._loc.predict(seg.t1, seg.t, seg.acc, seg.gyro)
+        predicted = Gaussian(ahead, self._last.cov + motion.cov)
         divisor = predicted  # what a site is taken against
         if self._site:
-            ahead = self._loc.predict(seg.t1, seg.t, seg.acc, seg.gyro)
-            predicted = Gaussian(ahead, predicted.cov)
             # The site's filter moves by the velocity odometry, as the velocity
             # graphs' does, and its site is its own update over its own
             # prediction: the evidence as a Gaussian where the filter's cloud

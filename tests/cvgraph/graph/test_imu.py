@@ -330,6 +330,18 @@ def test_a_chain_that_never_agreed_may_jump_any_distance():
         ImuGraph(model, max_jump_m=0.0)
 
 
+def test_a_sound_chain_judges_its_fixes_where_the_imu_puts_the_key():
+    # Fixes at the truth, σ 0.5 m, on a drive that moves 2 m between images:
+    # judged against the last key instead of this one's prediction, every
+    # right fix would lie 4σ off (beyond the 3σ gate), and 25 of them,
+    # agreeing, would re-anchor a sound chain.
+    fixes = FixModel(correlation_steps=1.0, floor_sigma=0.5, pairing_sigma=0.0)
+    est = ImuGraph(pf.RobustFix(fixes), ImuNoise(gravity=9.81))
+    truth, belief = _east_drive(est, [0.0, 0.0], lambda i, xy: xy)
+    assert est.reanchors == 0 and est._agreed == len(truth) - 1
+    assert np.linalg.norm(belief.mean - truth[-1]) < 0.5
+
+
 def test_an_innovation_kernel_widens_by_the_worst_directions_ratio():
     # Fix σ 1 m east, 2 m north; prediction variance 3 m² east, none north:
     # east's innovation is 2σ of the fix, north's 1σ, so the width doubles.
