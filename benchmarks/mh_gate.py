@@ -33,6 +33,23 @@ is not adopted. Again with the hypotheses at 7.35 (stop 40, ``--seeds
 4.61 / 5.37; 6/raw 4.27 / 4.80, 4.40 / 5.12, 4.60 / 5.39; 11.83/raw 4.25 /
 4.78, 4.38 / 5.07, 4.60 / 5.36; g² = 2 4.26 / 4.78, 4.39 / 5.08, 4.60 /
 5.36 — still nothing to choose.
+
+The IMU chain (``imu/g2[/raw]``, gated at the IMU's prediction of the key,
+whose spread the chain holds tighter than the velocity graph's). Stop 41,
+``--seeds 7,8,9 --variants imu/2,imu/6,imu/6/raw --baselines
+imu:fix,imu:mh``: imu:fix 2.08 / 2.92, 1.82 / 3.13, 2.00 / 3.50; imu:mh 1.83
+/ 2.51, 1.67 / 2.70, 1.89 / 3.38; imu/2 1.83 / 2.50, 1.66 / 2.68, 1.89 /
+3.38; imu/6 1.83 / 2.50, 1.66 / 2.70, 1.89 / 3.36; imu/6/raw 1.83 / 2.52,
+1.66 / 2.68, 1.87 / 3.36 (NEES ≤ 5.99 share ≥ 0.98 everywhere). At most 0.02
+m on any development drive: the chain commits at its prediction to the
+hypothesis whose term is largest there, or to the null, which wins beyond
+about 53 m; a gate removes little that it would have taken. Not adopted. Run
+on report seed 1 as a diagnosis only (``--seeds 1 --variants
+imu/6,imu/11.83``): imu:fix 1.90 / 4.31, imu:mh 1.91 / 4.87, imu/6 1.91 /
+4.87, imu/11.83 1.91 / 4.88. Its loss, a second cluster 41–51 m north taken
+while the largest is hundreds of metres off, lies inside the gate: the chain
+had already drifted towards the alias, so its prediction does not tell the
+two apart. (These variants show as ``isam2:mh-gateimu-…`` in the table.)
 """
 
 from __future__ import annotations

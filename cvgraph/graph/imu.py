@@ -390,6 +390,11 @@ class ImuLocalizer:
         cov[: len(fix), : len(fix)] = fix_cov
         return gtsam.GPSFactor(X(k), f, robust(gaussian(cov), kernel, width))
 
+    @property
+    def speed(self) -> float:
+        """The newest key's horizontal speed estimate (m/s)."""
+        return float(np.linalg.norm(self._state.velocity()[:2]))
+
     def _belief(self) -> Belief:
         """The newest key's belief: its estimate (``_state``, read once per
         step) and its marginal."""

@@ -49,7 +49,11 @@ class ImuGraph:
     drag a chain by tens of metres, not by blocks, while a chain that never
     agreed with a fix (a wrong start) may jump anywhere. ``reanchor_jumps``
     lists the distances of the re-anchors taken, ``refused_jumps`` of those
-    refused.
+    refused. A chain whose speed estimate exceeds ``MAX_SPEED`` has run away
+    (the paper's ``ppf`` Gaussian, which has no kernel, can pull a key
+    hundreds of metres and give it a velocity it then integrates without
+    bound): it starts again at its last estimate with the odometry's
+    heading and speed, and ``runaways`` counts it.
 
     ``kernel_by`` says what a fix's robust kernel measures its disagreement
     against: ``"fix"`` the fix's own covariance (as the velocity graph does),
@@ -81,6 +85,7 @@ class ImuGraph:
     """
 
     GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
+    MAX_SPEED = 50.0  # m/s: faster than a road vehicle, so a runaway chain
 
     def __init__(
         self,
@@ -127,6 +132,7 @@ class ImuGraph:
         self._recent: list[np.ndarray] = []  # the latest motions' increments
         self._off: list[tuple[np.ndarray, np.ndarray]] = []  # (fix, odometry)
         self.reanchors = 0
+        self.runaways = 0  # restarts of a chain faster than MAX_SPEED
         self.reanchor_jumps: list[float] = []
         self.refused_jumps: list[float] = []
         self._agreed = 0  # fixes inside the gate since the chain (re)started
@@ -164,6 +170,12 @@ class ImuGraph:
             self._begin(
                 seg, self._prior.mean, self._prior.cov, [motion.delta], motion.cov
             )
+        elif self._loc.speed > self.MAX_SPEED:
+            # Pulled without a kernel by a fix far off, a chain takes a velocity
+            # it then integrates without bound: start it again where it is,
+            # with the heading and speed of the latest increments.
+            self.runaways += 1
+            self._begin(seg, self._last.mean, self._last.cov, self._recent, motion.cov)
         priors = ()
         # Where the IMU puts this key (the step below reuses the integration);
         # the spread is the last belief's widened by the motion's.

@@ -339,7 +339,35 @@ def test_a_sound_chain_judges_its_fixes_where_the_imu_puts_the_key():
     est = ImuGraph(pf.RobustFix(fixes), ImuNoise(gravity=9.81))
     truth, belief = _east_drive(est, [0.0, 0.0], lambda i, xy: xy)
     assert est.reanchors == 0 and est._agreed == len(truth) - 1
+    assert est.runaways == 0
     assert np.linalg.norm(belief.mean - truth[-1]) < 0.5
+
+
+def test_a_chain_pulled_into_running_away_starts_again_where_it_is():
+    # One fix 300 m north of the truth (σ 1 m, no kernel, as the paper's ppf
+    # Gaussian has none) on the east drive whose other fixes are at the
+    # truth: the pull gives the chain hundreds of m/s, and left alone it
+    # swings up to 430 m off and ends 7.3 m off (measured); started again
+    # once it is faster than a road vehicle, it is 14.5 m off at worst and
+    # ends 0.16 m off.
+    def far_once(i, xy):
+        return xy + ([0.0, 300.0] if i == 30 else 0.0)
+
+    fixes = FixModel(correlation_steps=1.0, floor_sigma=1.0, pairing_sigma=0.0)
+    errors = {}
+    for cap in (ImuGraph.MAX_SPEED, np.inf):
+        est = ImuGraph(  # no lost test: the guard alone
+            pf.RobustFix(fixes, kernel=None), ImuNoise(gravity=9.81), lost_steps=None
+        )
+        est.MAX_SPEED = cap
+        seen, step = [], est.step  # every step's belief
+        est.step = lambda m, e, s=step, b=seen: b.append(s(m, e)) or b[-1]
+        truth, _ = _east_drive(est, [0.0, 0.0], far_once)
+        errors[cap] = np.linalg.norm([b.mean for b in seen] - truth, axis=1)
+        assert est.runaways == (1 if cap < np.inf else 0)
+    guarded, loose = errors[ImuGraph.MAX_SPEED], errors[np.inf]
+    assert guarded.max() < 20.0 and guarded[-1] < 1.0
+    assert loose.max() > 100.0 and loose[-1] > 3.0
 
 
 def test_an_innovation_kernel_widens_by_the_worst_directions_ratio():
