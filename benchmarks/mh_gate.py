@@ -41,15 +41,18 @@ imu:fix,imu:mh``: imu:fix 2.08 / 2.92, 1.82 / 3.13, 2.00 / 3.50; imu:mh 1.83
 / 2.51, 1.67 / 2.70, 1.89 / 3.38; imu/2 1.83 / 2.50, 1.66 / 2.68, 1.89 /
 3.38; imu/6 1.83 / 2.50, 1.66 / 2.70, 1.89 / 3.36; imu/6/raw 1.83 / 2.52,
 1.66 / 2.68, 1.87 / 3.36 (NEES ≤ 5.99 share ≥ 0.98 everywhere). At most 0.02
-m on any development drive: the chain commits at its prediction to the
-hypothesis whose term is largest there, or to the null, which wins beyond
-about 53 m; a gate removes little that it would have taken. Not adopted. Run
-on report seed 1 as a diagnosis only (``--seeds 1 --variants
-imu/6,imu/11.83``): imu:fix 1.90 / 4.31, imu:mh 1.91 / 4.87, imu/6 1.91 /
-4.87, imu/11.83 1.91 / 4.88. Its loss, a second cluster 41–51 m north taken
-while the largest is hundreds of metres off, lies inside the gate: the chain
-had already drifted towards the alias, so its prediction does not tell the
-two apart. (These variants show as ``isam2:mh-gateimu-…`` in the table.)
+m on any development drive, either way: nothing to choose, so none is
+adopted. Run on report seed 1 as a diagnosis only (``--seeds 1 --variants
+imu/6,imu/11.83`` and ``imu/6/raw``): imu:fix 1.90 / 4.31, imu:mh 1.91 /
+4.87, imu/6 1.91 / 4.87, imu/11.83 1.91 / 4.88, imu/6/raw 1.87 / 4.31. Its
+loss is a second cluster 41–51 m north taken while the largest is hundreds
+of metres off. The inflated gate keeps it: on one run of seed 1, imu/6
+dropped 2050 of 2754 later hypotheses (median 384 m from the prediction) and
+kept later ones up to 60 m away (95th percentile). The raw gate, by a fix's
+one-step covariance (√15 narrower), takes the chain to fix's 4.31 (÷ fix
+1.00, the oracle's bound 0.93). Adopting it would be a choice made on a
+report seed, since the development seeds do not ask for it. (These variants
+show as ``isam2:mh-gateimu-…`` in the table.)
 """
 
 from __future__ import annotations
