@@ -45,18 +45,27 @@ def graph_method(
     return build
 
 
+def split_estimator(spec: str) -> tuple[str, str]:
+    """A mixture study's variant ``E/REST`` as (E, REST): E ``isam2`` (also
+    when ``spec`` names none) or ``imu``."""
+    head, sep, rest = spec.partition("/")
+    if sep and head in ("isam2", "imu"):
+        return head, rest
+    if sep and head.isalpha():
+        raise SystemExit(f"{spec}: the estimator is isam2 or imu, not {head}")
+    return "isam2", spec  # a variant of isam2's, e.g. 6/raw
+
+
 def mixture_method(spec: str, wrap: Callable):
     """A method factory for a study of the ``mh`` mixture: ``spec`` is
-    ``E/…`` with E ``isam2`` (also when absent) or ``imu``, and the model is
-    ``wrap(cfg, mixture)`` around that estimator's own ``MixtureFix`` (the
-    IMU chain's with its own inflation)."""
-    estimator = spec.rpartition("/")[0] or "isam2"
-    if estimator == "isam2":
+    ``E/…`` with E ``isam2`` (also when absent) or ``imu``
+    (``split_estimator``), and the model is ``wrap(cfg, mixture)`` around
+    that estimator's own ``MixtureFix`` (the IMU chain's with its own
+    inflation)."""
+    if split_estimator(spec)[0] == "isam2":
         return graph_method(
             lambda cfg: wrap(cfg, pf.MixtureFix.from_config(cfg.graph, cfg.ppf))
         )
-    if estimator != "imu":
-        raise SystemExit(f"{spec}: the estimator is isam2 or imu, not {estimator}")
 
     def build(cfg, amap, rng, step_s):
         chain = methods.build("imu:mh", cfg, amap, rng, step_s)

@@ -28,7 +28,7 @@ the same seeds; its hypotheses at 15): imu:mh 1.83 / 2.51, 1.67 / 2.70,
 from __future__ import annotations
 
 import numpy as np
-from _regimes import mixture_method, variant_study
+from _regimes import mixture_method, split_estimator, variant_study
 from mh_gate import PrunedMixtureFix
 
 import cvgraph_pf as pf
@@ -51,7 +51,7 @@ class ConfusedMixtureFix(PrunedMixtureFix):
 
 def factory(spec: str):
     """``D`` or ``isam2/D``: ``isam2:mh`` so treated; ``imu/D``: ``imu:mh``."""
-    far = float(spec.rpartition("/")[2])
+    far = float(split_estimator(spec)[1])
     return mixture_method(spec, lambda cfg, base: ConfusedMixtureFix(base, far))
 
 

@@ -60,7 +60,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from _regimes import mixture_method, variant_study
+from _regimes import mixture_method, split_estimator, variant_study
 
 import cvgraph_pf as pf
 
@@ -117,12 +117,9 @@ class GatedMixtureFix(PrunedMixtureFix):
 
 def factory(spec: str):
     """``g2`` or ``g2/raw``, for ``isam2:mh``; ``imu/…`` for ``imu:mh``."""
-    imu = spec.startswith("imu/")
-    rest = spec.removeprefix("imu/")
-    g2, *raw = rest.split("/")
+    g2, *raw = split_estimator(spec)[1].split("/")
     return mixture_method(
-        "imu/" if imu else "isam2/",
-        lambda cfg, base: GatedMixtureFix(base, float(g2), raw == ["raw"]),
+        spec, lambda cfg, base: GatedMixtureFix(base, float(g2), raw == ["raw"])
     )
 
 

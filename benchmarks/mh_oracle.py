@@ -24,7 +24,7 @@ chain stays above it on seeds 0 and 1 whatever is done about aliases.
 from __future__ import annotations
 
 import numpy as np
-from _regimes import mixture_method, variant_study
+from _regimes import mixture_method, split_estimator, variant_study
 from mh_gate import PrunedMixtureFix
 from mh_steps import NEAR_M, split_evidence
 
@@ -68,7 +68,7 @@ class OracleMixtureFix(PrunedMixtureFix):
 
 def factory(spec: str):
     """``aliases`` / ``none``, or ``imu/aliases`` / ``imu/none``."""
-    rule = spec.rpartition("/")[2]
+    rule = split_estimator(spec)[1]
     truths: dict = {}  # by city
 
     def oracle(cfg, base):

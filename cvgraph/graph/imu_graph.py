@@ -85,7 +85,7 @@ class ImuGraph:
     """
 
     GATE2 = 11.83  # χ²₂ 99.73 %: a 3σ disagreement in two dimensions
-    MAX_SPEED = 50.0  # m/s: faster than a road vehicle, so a runaway chain
+    MAX_SPEED = 50.0  # m/s: beyond a road vehicle's speed, a chain has run away
 
     def __init__(
         self,

@@ -94,10 +94,11 @@ def _straight_drive(
     return np.linalg.norm(np.array([b.mean for b in beliefs]) - truth, axis=1)
 
 
-def _east_drive(est, start_off, fix_at, evidence=AtFix):
+def _east_drive(est, start_off, fix_at, evidence=AtFix, seen=None):
     """12 s east at 10 m/s, noise-free IMU, through ``est`` started ``start_off``
     m from the truth (σ 0.5 m), with ``evidence(fix_at(i, truth_i))`` per
-    image (a fix there); the truth and the last belief."""
+    image (a fix there); the truth and the last belief (every step's appended
+    to ``seen`` when given)."""
     t_img = np.arange(61) * 0.2
     truth = 10.0 * t_img[:, None] * [1.0, 0.0]
     t_imu = np.arange(0.0, 12.0, 0.01)
@@ -112,6 +113,8 @@ def _east_drive(est, start_off, fix_at, evidence=AtFix):
         )
         motion = pf.ImuMotion.of(pf.Motion.isotropic(truth[i] - truth[i - 1], 0.1), seg)
         belief = est.step(motion, evidence(fix_at(i, truth[i])))
+        if seen is not None:
+            seen.append(belief)
     return truth, belief
 
 
@@ -360,10 +363,9 @@ def test_a_chain_pulled_into_running_away_starts_again_where_it_is():
             pf.RobustFix(fixes, kernel=None), ImuNoise(gravity=9.81), lost_steps=None
         )
         est.MAX_SPEED = cap
-        seen, step = [], est.step  # every step's belief
-        est.step = lambda m, e, s=step, b=seen: b.append(s(m, e)) or b[-1]
-        truth, _ = _east_drive(est, [0.0, 0.0], far_once)
-        errors[cap] = np.linalg.norm([b.mean for b in seen] - truth, axis=1)
+        seen = []
+        truth, _ = _east_drive(est, [0.0, 0.0], far_once, seen=seen)
+        errors[cap] = np.linalg.norm([b.mean for b in seen] - truth[1:], axis=1)
         assert est.runaways == (1 if cap < np.inf else 0)
     guarded, loose = errors[ImuGraph.MAX_SPEED], errors[np.inf]
     assert guarded.max() < 20.0 and guarded[-1] < 1.0
