@@ -103,6 +103,9 @@ def variant_study(
     names = [b for b in args.baselines.split(",") if b]
     for v in args.variants.split(","):
         name = prefix + v.replace("/", "-")
+        if prefix.startswith("isam2:") and v.startswith("imu/"):
+            # an isam2 study's variant of the IMU chain's mh is named for the chain
+            name = "imu:" + prefix.removeprefix("isam2:") + v[4:].replace("/", "-")
         methods.register(name, factory(v), timed=True)
         names.append(name)
     error_table(names, args.regime, args.seeds, nees=args.nees)

@@ -27,6 +27,7 @@ from cvgraph.descriptors.pipeline import ensure_descriptors
 
 REACH_M = 60.0
 RANKS = ((0, 1), (1, 3), (3, 6), (6, 10), (10, 20))
+LAG, RECUR_M = 10, 15.0  # a right place recurs; an alias slides along the street
 
 
 def best_rank(evidence, fix) -> int:
@@ -36,9 +37,18 @@ def best_rank(evidence, fix) -> int:
     return int(np.flatnonzero(top == fix.members[0])[0])
 
 
+def recurrence(means: list[np.ndarray], xy: np.ndarray, t: int, mean) -> float:
+    """How far (m) the nearest cluster of step ``t − LAG`` lies from ``mean``
+    carried back by the true motion (inf where that step had none)."""
+    if t < LAG or not len(means[t - LAG]):
+        return np.inf
+    back = mean - (xy[t] - xy[t - LAG])
+    return float(np.min(np.linalg.norm(means[t - LAG] - back, axis=1)))
+
+
 def later_clusters(regime: str, seed: int) -> np.ndarray:
-    """Rows ``(support, best rank, error m, largest near)`` of every later
-    used cluster of both drives."""
+    """Rows ``(support, best rank, error m, largest near, recurrence m)`` of
+    every later used cluster of both drives."""
     cfg = regime_config(regime, seed)
     resolved = resolve("synthcity", cfg)
     ds = resolved.load()
@@ -46,23 +56,24 @@ def later_clusters(regime: str, seed: int) -> np.ndarray:
     rows = []
     for split in ("complete", "test"):
         seq, ev, fixes = split_evidence(cfg, resolved, ds, desc, split)
-        for t, xy in enumerate(seq.xy):
-            if not ev[t].valid:
+        xy = np.asarray(seq.xy, dtype=np.float64)
+        used = [fixes.select(e)[0] if e.valid else [] for e in ev]
+        means = [np.array([f.mean for f in u]).reshape(-1, 2) for u in used]
+        for t in range(len(xy)):
+            if len(used[t]) < 2:
                 continue
-            used, _, _ = fixes.select(ev[t])
-            if len(used) < 2:
-                continue
-            first_near = np.linalg.norm(used[0].mean - xy) <= NEAR_M
-            for f in used[1:]:
-                err = float(np.linalg.norm(f.mean - xy))
-                rows.append((f.support, best_rank(ev[t], f), err, first_near))
-    return np.array(rows, dtype=np.float64).reshape(-1, 4)
+            first_near = np.linalg.norm(used[t][0].mean - xy[t]) <= NEAR_M
+            for f in used[t][1:]:
+                err = float(np.linalg.norm(f.mean - xy[t]))
+                back = recurrence(means, xy, t, f.mean)
+                rows.append((f.support, best_rank(ev[t], f), err, first_near, back))
+    return np.array(rows, dtype=np.float64).reshape(-1, 5)
 
 
 def main() -> None:
     args = study_parser(__doc__, "7", "hard").parse_args()
     for s in args.seeds.split(","):
-        support, rank, err, first_near = later_clusters(args.regime, int(s)).T
+        support, rank, err, first_near, back = later_clusters(args.regime, int(s)).T
         reach = (first_near == 0) & (err <= REACH_M)
         right = err <= NEAR_M
         print(
@@ -79,6 +90,14 @@ def main() -> None:
             if m.any():
                 share = right[m].mean()
                 print(f"| best rank {lo}–{hi - 1} | {int(m.sum())} | {share:.3f} |")
+        for name, m in (("", back <= RECUR_M), ("not ", back > RECUR_M)):
+            m = reach & m
+            if not m.any():
+                continue
+            print(
+                f"| {name}recurred {LAG} steps back within {RECUR_M:.0f} m "
+                f"| {int(m.sum())} | {right[m].mean():.3f} |"
+            )
 
 
 if __name__ == "__main__":

@@ -51,8 +51,8 @@ dropped 2050 of 2754 later hypotheses (median 384 m from the prediction) and
 kept later ones up to 60 m away (95th percentile). The raw gate, by a fix's
 one-step covariance (√15 narrower), takes the chain to fix's 4.31 (÷ fix
 1.00, the oracle's bound 0.93). Adopting it would be a choice made on a
-report seed, since the development seeds do not ask for it. (These variants
-show as ``isam2:mh-gateimu-…`` in the table.)
+report seed, since the development seeds do not ask for it. (The IMU
+variants show as ``imu:mh-gate…`` in the table.)
 """
 
 from __future__ import annotations

@@ -19,6 +19,14 @@ IMU chain (``imu/aliases``, ``imu/none``) on seeds 0 / 1 / 2: imu:fix 2.18
 0.90; ``none`` the same as ``aliases`` on seeds 0 and 2). Perfect alias
 rejection would take the velocity graph on seed 1 just under 0.9; the IMU
 chain stays above it on seeds 0 and 1 whatever is done about aliases.
+
+On the development seeds 7 / 8 / 9 (stop 42, 5 runs): isam2:fix 5.25 /
+6.02, 5.19 / 6.06, 5.32 / 6.40; isam2:mh 4.25 / 4.78, 4.38 / 5.07, 4.61 /
+5.37; aliases 4.24 / 4.77, 4.37 / 5.06, 4.58 / 5.33; none 4.24 / 4.77, 4.37
+/ 5.06, 4.58 / 5.35 (NEES ≤ 5.99 share ≥ 0.94 each). Their aliases cost
+them at most 0.04 m, so on them a rule against aliases can be shown
+harmless but never chosen for what it buys: of the six repetitive cities
+only report seed 1 pays for its aliases (0.32 m).
 """
 
 from __future__ import annotations

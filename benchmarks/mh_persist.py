@@ -1,19 +1,36 @@
 """Multi-hypothesis priors whose later hypotheses must persist: a cluster
 after a step's largest is a hypothesis only if, on at least ``need`` of the
-last ``steps`` steps, some cluster lay within ``radius`` m of it once carried
-to this step by the odometry. A wrong cluster that happens to lie near the
-estimate is mostly a one-step alias; a right one recurs. Each variant is
-``isam2:mh`` so gated, against ``isam2:fix`` and ``isam2:mh``.
+``steps`` steps from ``lag`` steps back (1: the last ``steps``), some cluster
+lay within ``radius`` m of it once carried to this step by the odometry;
+with a ``factor`` one that has not recurred keeps its place at that share
+of its weight. A wrong cluster that happens to lie near the estimate is
+mostly a one-step alias, or one sliding along the street; a right one
+recurs where it was. Each variant (``steps/need/radius[/lag[/factor]]``) is
+``isam2:mh`` so gated, or with ``imu/`` the IMU chain's ``mh``.
 
-    CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/mh_persist.py \\
-        --regime hard --seeds 7 --variants 5/2/15,3/1/15
+    CVGRAPH_DATA=… PYTHONPATH=.:benchmarks python benchmarks/mh_persist.py \
+        --regime hard --seeds 7 --variants 5/2/15,3/1/15,3/1/15/8/0.1
 
-Measured (repetitive city, development seed 7, 5 runs; mean error m,
-complete / test; variant steps/need/radius): isam2:fix 5.22 / 5.82,
-isam2:mh 4.58 / 5.07, 5/1/15 4.60 / 5.08, 5/2/15 4.63 / 5.11, 3/1/10 4.62 /
-5.10, 8/3/15 4.64 / 5.09 (NEES ≤ 5.99 share 0.99 / 0.98 for every mh
-variant). Requiring a later hypothesis to recur costs a little where one is
-right and buys nothing here, so ``mh`` keeps no such gate.
+Measured before stop 38's narrower hypotheses (repetitive city,
+development seed 7, 5 runs; mean error m, complete / test): isam2:fix 5.22
+/ 5.82, isam2:mh 4.58 / 5.07, 5/1/15 4.60 / 5.08, 5/2/15 4.63 / 5.11,
+3/1/10 4.62 / 5.10, 8/3/15 4.64 / 5.09 (NEES ≤ 5.99 share 0.99 / 0.98 for
+every mh variant): recurrence over the last steps costs a little where a
+later hypothesis is right and buys nothing.
+
+Recurrence from 6–10 steps back (stop 42, today's defaults, 5 runs): on
+development seeds 7 / 8 / 9 isam2:mh 4.25 / 4.78, 4.38 / 5.07, 4.61 / 5.37;
+3/1/25/8 4.29 / 4.79, 4.39 / 5.08, 4.61 / 5.42; 3/1/15/8/0.1 4.25 / 4.80,
+4.38 / 5.07, 4.61 / 5.37; on seed 7 also 1/1/15/10 4.37 / 4.96, 3/1/15/8
+4.30 / 4.90, 1/1/15/6 4.34 / 4.87. The IMU chain (imu:mh 1.83 / 2.51, 1.67 /
+2.70, 1.89 / 3.38): imu/3/1/15/8/0.1 1.83 / 2.47, 1.68 / 2.72, 1.90 / 3.34;
+imu/3/1/25/8 1.91 / 2.47, 1.69 / 2.79, 1.97 / 3.62. The development seeds'
+aliases cost them at most 0.04 m (``mh_oracle.py``), so none of this can be
+chosen there, only shown harmless (the soft 3/1/15/8/0.1 is, within 0.04
+m). Run on report seed 1 as a diagnosis: isam2:fix 5.70 / 6.48, isam2:mh
+4.95 / 6.05, 3/1/25/8 4.98 / 6.13, 3/1/15/8/0.1 4.96 / 6.21, 1/1/15/10 5.02
+/ 6.04; imu:fix 1.90 / 4.31, imu:mh 1.91 / 4.87, imu/3/1/15/8/0.1 1.90 /
+4.63, imu/1/1/15/10 2.03 / 6.00. Not adopted.
 """
 
 from __future__ import annotations
@@ -21,7 +38,7 @@ from __future__ import annotations
 from collections import deque
 
 import numpy as np
-from _regimes import graph_method, variant_study
+from _regimes import mixture_method, split_estimator, variant_study
 
 import cvgraph_pf as pf
 
@@ -31,7 +48,15 @@ class PersistentMixtureFix(pf.MixtureFix):
     (see the module's docstring); the graph tells it each start and each
     step's odometry (``started``, ``moved``)."""
 
-    def __init__(self, base: pf.MixtureFix, steps: int, need: int, radius: float):
+    def __init__(
+        self,
+        base: pf.MixtureFix,
+        steps: int,
+        need: int,
+        radius: float,
+        lag: int = 1,
+        factor: float = 0.0,
+    ):
         super().__init__(
             base.fixes,
             base.fixes.clusters,
@@ -41,8 +66,8 @@ class PersistentMixtureFix(pf.MixtureFix):
             base.kernel_width,
             base.choose_by,
         )
-        self.need, self.radius = need, radius
-        self.reset(steps)
+        self.need, self.radius, self.lag, self.factor = need, radius, lag, factor
+        self.reset(steps + lag - 1)
 
     def reset(self, steps: int | None = None) -> None:
         steps = steps or self.past.maxlen
@@ -57,23 +82,25 @@ class PersistentMixtureFix(pf.MixtureFix):
 
     def _recurred(self, mean: np.ndarray) -> int:
         here = mean - self.odo
+        old = list(self.past)[: max(len(self.past) - self.lag + 1, 0)]
         return sum(
             bool(len(m)) and np.min(np.linalg.norm(m - here, axis=1)) <= self.radius
-            for m in self.past
+            for m in old
         )
 
     def mixture(self, evidence, aerial_map):
         mix, fix, reason = super().mixture(evidence, aerial_map)
-        keep = [0] + [
-            i
-            for i in range(1, 0 if mix is None else len(mix.means))
-            if self._recurred(mix.means[i]) >= self.need
-        ]
+        n = 0 if mix is None else len(mix.means)
+        scale = np.ones(n)
+        for i in range(1, n):
+            if self._recurred(mix.means[i]) < self.need:
+                scale[i] = self.factor
         means = np.zeros((0, 2)) if mix is None else np.asarray(mix.means)
         self.past.append(means - self.odo)
-        if mix is None or len(keep) == len(mix.means):
+        if mix is None or scale.min() == 1.0:
             return mix, fix, reason
-        w = mix.weights[keep]
+        keep = np.flatnonzero(scale > 0)
+        w = mix.weights[keep] * scale[keep]
         mix = pf.MixturePrior(
             mix.means[keep],
             mix.covs[keep],
@@ -88,13 +115,20 @@ class PersistentMixtureFix(pf.MixtureFix):
 
 
 def factory(spec: str):
-    steps, need, radius = spec.split("/")
+    """``[imu/]steps/need/radius[/lag[/factor]]``: recurrences counted over
+    the ``steps`` steps from ``lag`` steps back; a hypothesis short of
+    ``need`` is dropped, or with ``factor`` > 0 has its weight multiplied by
+    it (``isam2:mh``, or with ``imu/`` the IMU chain's ``mh``)."""
+    steps, need, radius, *rest = split_estimator(spec)[1].split("/")
+    lag = int(rest[0]) if rest else 1
+    factor = float(rest[1]) if len(rest) > 1 else 0.0
 
-    def model_of(cfg):
-        base = pf.MixtureFix.from_config(cfg.graph, cfg.ppf)
-        return PersistentMixtureFix(base, int(steps), int(need), float(radius))
+    def wrap(cfg, base):
+        return PersistentMixtureFix(
+            base, int(steps), int(need), float(radius), lag, factor
+        )
 
-    return graph_method(model_of)
+    return mixture_method(spec, wrap)
 
 
 def main() -> None:
