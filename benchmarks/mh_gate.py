@@ -53,6 +53,13 @@ one-step covariance (√15 narrower), takes the chain to fix's 4.31 (÷ fix
 1.00, the oracle's bound 0.93). Adopting it would be a choice made on a
 report seed, since the development seeds do not ask for it. (The IMU
 variants show as ``imu:mh-gate…`` in the table.)
+
+On development seeds 3 and 4 (stop 42, ``--seeds 3,4 --variants
+6/raw,imu/6/raw``): isam2:mh 4.46 / 5.20 and 4.58 / 5.18, 6/raw 4.45 / 5.23
+and 4.60 / 5.26; imu:fix 1.37 / 2.31 and 2.13 / 1.94, imu:mh 1.40 / 2.42
+and 1.95 / 1.66, imu/6/raw 1.37 / 2.34 and 1.96 / 1.65. Seed 3 is the first
+development city that asks for the IMU chain's raw gate; the other four
+are within 0.02 m of imu:mh.
 """
 
 from __future__ import annotations

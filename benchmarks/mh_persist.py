@@ -27,7 +27,9 @@ development seeds 7 / 8 / 9 isam2:mh 4.25 / 4.78, 4.38 / 5.07, 4.61 / 5.37;
 imu/3/1/25/8 1.91 / 2.47, 1.69 / 2.79, 1.97 / 3.62. The development seeds'
 aliases cost them at most 0.04 m (``mh_oracle.py``), so none of this can be
 chosen there, only shown harmless (the soft 3/1/15/8/0.1 is, within 0.04
-m). Run on report seed 1 as a diagnosis: isam2:fix 5.70 / 6.48, isam2:mh
+m; on development seeds 3 / 4 isam2:mh 4.46 / 5.20, 4.58 / 5.18, soft 4.47
+/ 5.20, 4.59 / 5.15; imu:mh 1.40 / 2.42, 1.95 / 1.66, soft 1.40 / 2.40,
+1.95 / 1.64). Run on report seed 1 as a diagnosis: isam2:fix 5.70 / 6.48, isam2:mh
 4.95 / 6.05, 3/1/25/8 4.98 / 6.13, 3/1/15/8/0.1 4.96 / 6.21, 1/1/15/10 5.02
 / 6.04; imu:fix 1.90 / 4.31, imu:mh 1.91 / 4.87, imu/3/1/15/8/0.1 1.90 /
 4.63, imu/1/1/15/10 2.03 / 6.00. Not adopted.
