@@ -145,8 +145,7 @@ class TrainConfig:
 class EvidenceConfig:
     """Retrieval shared by every estimator."""
 
-    # flat-l2 | flat-ip (exact) | hnsw | ivf | ivf-sq8 | hnsw-sq8 (approximate)
-    index: str = "flat-l2"
+    index: str = "flat-l2"  # flat-ip (exact); hnsw | ivf | ivf-sq8 | hnsw-sq8 (approx.)
     # What a split is localised against: split (its own aerial images, the
     # paper's protocol) | drive (all drive images) | drive+extra | all (a map)
     database: str = "split"
@@ -170,11 +169,11 @@ class GraphConfig:
     hypotheses: int = 3
     null_weight: float = 0.2
     null_area: float | None = None
-    # which hypothesis a position takes: the one of least cost under the
-    # kernel (kernel) or under the plain Gaussian (gaussian; see MixturePrior)
-    choose_by: str = "gaussian"
-    # mh hypotheses' own correlated-fix inflation (None: correlation_steps; README)
+    choose_by: str = "gaussian"  # by the plain Gaussian, or "kernel" (MixturePrior)
+    # mh hypotheses' own inflation and later ones' gate (None: correlation_steps,
+    # none), a g² to the prediction by the one-step covariance (MixtureFix; README)
     hypothesis_correlation_steps: float | None = 7.35
+    hypothesis_gate: float | None = None
     # capf in a graph: a beside-running filter's per-step site (filter, with
     # capf_particles, None: filter.n_particles) or the grid site (README)
     capf_site: str = "filter"
@@ -218,8 +217,9 @@ class ImuConfig:
     # Restart iSAM2 every this many keys from the newest key's joint marginal
     # (None: hold the whole drive, its step cost growing; imu.ImuLocalizer).
     window_steps: int | None = 50
-    # imu:mh's own hypotheses' inflation (None: graph's; README "raw-IMU graph")
+    # imu:mh's own inflation and gate (None: graph's; README "raw-IMU graph")
     hypothesis_correlation_steps: float | None = 15.0
+    hypothesis_gate: float | None = None
     # imu:mh's hypotheses assigned again over this many keys (None: committed)
     redecide_steps: int | None = None
     optimizer: str = "gauss-newton"  # iSAM2's step, or "dogleg" (imu.ImuLocalizer)

@@ -112,7 +112,11 @@ class MixtureFix:
     position its hypothesis by the kernelled or the plain Gaussian terms
     (``MixturePrior``). ``hypothesis_correlation_steps``, when given, takes
     the place of the fix model's ``correlation_steps`` in the hypotheses'
-    covariances (None: the fix model's).
+    covariances (None: the fix model's). ``hypothesis_gate``, when given,
+    keeps a graph's hypotheses after the largest only within that squared
+    Mahalanobis distance of the prediction, by a fix's one-step covariance
+    (before the correlated-fix inflation) plus the prediction's; a particle
+    filter, which has no prediction to give, keeps them all.
     """
 
     # A max-mixture's cost has a minimum per hypothesis: a batch smoother
@@ -130,6 +134,7 @@ class MixtureFix:
         kernel_width: float | None = None,
         choose_by: str = "gaussian",
         hypothesis_correlation_steps: float | None = None,
+        hypothesis_gate: float | None = None,
     ) -> None:
         self.kernel = check_kernel(kernel, "MixtureFix kernel")
         self.kernel_width = kernel_width
@@ -147,6 +152,11 @@ class MixtureFix:
                 f"MixtureFix null_weight: a probability below 1, got {null_weight}"
             )
         self.null_area = None if null_area is None else positive(null_area, "null_area")
+        self.hypothesis_gate = None
+        if hypothesis_gate is not None:
+            self.hypothesis_gate = positive(
+                hypothesis_gate, "MixtureFix hypothesis_gate"
+            )
 
     @classmethod
     def from_config(cls, conf: object, ppf: object | None = None) -> MixtureFix:
@@ -202,4 +212,30 @@ class MixtureFix:
         self, evidence: Evidence, aerial_map: AerialMap | None, predicted: Gaussian
     ) -> Priors:
         mix, fix, reason = self.mixture(evidence, aerial_map)
+        gate = self.hypothesis_gate
+        if mix is not None and gate is not None and predicted is not None:
+            mix = self.gated(mix, predicted)
         return Priors(() if mix is None else (mix,), fix, reason)
+
+    def gated(self, mix: MixturePrior, predicted: Gaussian) -> MixturePrior:
+        """``mix`` without the later hypotheses beyond ``hypothesis_gate`` of
+        ``predicted``; the kept weights scaled back to the mixture's total."""
+        one_step = mix.covs / self.fixes.correlation_steps
+        d = mix.means - predicted.mean
+        g2 = np.array(
+            [
+                r @ np.linalg.solve(c + predicted.cov, r)
+                for r, c in zip(d, one_step, strict=True)
+            ]
+        )
+        keep = g2 <= self.hypothesis_gate
+        keep[0] = True  # the largest is kept, as the single-hypothesis model keeps it
+        if keep.all():
+            return mix
+        w = mix.weights[keep]
+        return replace(
+            mix,
+            means=mix.means[keep],
+            covs=mix.covs[keep],
+            weights=w * mix.weights.sum() / w.sum(),
+        )

@@ -142,12 +142,15 @@ def _standard(name: str, cfg, amap, rng, step_s: float):
 
 def _model_config(cfg, estimator: str):
     """The config ``estimator``'s model is built from: the IMU chain's ``mh``
-    hypotheses take ``imu.hypothesis_correlation_steps`` where it is set."""
-    steps = cfg.imu.hypothesis_correlation_steps
-    if estimator != "imu" or steps is None:
+    hypotheses take ``imu.hypothesis_correlation_steps`` and
+    ``imu.hypothesis_gate`` where they are set."""
+    if estimator != "imu":
         return cfg
-    steps = positive(steps, "imu.hypothesis_correlation_steps")
-    return replace(cfg, graph=replace(cfg.graph, hypothesis_correlation_steps=steps))
+    own = {}
+    for name in ("hypothesis_correlation_steps", "hypothesis_gate"):
+        if (value := getattr(cfg.imu, name)) is not None:
+            own[name] = positive(value, f"imu.{name}")
+    return replace(cfg, graph=replace(cfg.graph, **own)) if own else cfg
 
 
 def capf_filter_site(cfg, amap, capf, rng) -> pf.FilterSite:

@@ -271,6 +271,36 @@ def test_the_hypotheses_may_have_their_own_correlated_fix_inflation():
         MixtureFix(fm, hypothesis_correlation_steps=0.0)
 
 
+def test_a_gate_keeps_later_hypotheses_only_near_the_prediction():
+    fm = FixModel(
+        pairing_sigma=2.0, floor_sigma=1.0, spread_weight=1.0, correlation_steps=3.0
+    )
+    evidence = TwoFixes([100.0, 0.0], [10.0, 0.0])
+    prior = Gaussian.isotropic([0, 0], 1.0)
+
+    def mix(gate):
+        model = MixtureFix(fm, 2, 0.25, 1e4, hypothesis_gate=gate)
+        return model.priors(evidence, None, prior).priors[0]
+
+    # The second's one-step covariance 4/5 + 1 (before the inflation × 3) plus
+    # the prediction's 1: g² = 10² / 2.8 = 35.7. The largest, 100 m off, stays.
+    near, cut = mix(36.0), mix(35.0)
+    np.testing.assert_allclose(near.means, [[100, 0], [10, 0]])
+    np.testing.assert_allclose(near.weights, [0.5, 0.25])
+    np.testing.assert_allclose(cut.means, [[100, 0]])
+    np.testing.assert_allclose(cut.weights, [0.75])  # scaled back to the total
+    np.testing.assert_allclose(cut.covs, [np.eye(2) * 4.2])
+    # A filter has no prediction to gate by: its density is the ungated one.
+    x = np.array([[9.0, 0.0]])
+    ungated = MixtureFix(fm, 2, 0.25, 1e4).log_likelihood(x, evidence, None)
+    gated = MixtureFix(fm, 2, 0.25, 1e4, hypothesis_gate=1.0)
+    assert gated.log_likelihood(x, evidence, None).log_w == pytest.approx(
+        ungated.log_w, rel=1e-12
+    )
+    with pytest.raises(CvgraphError, match="hypothesis_gate"):
+        MixtureFix(fm, hypothesis_gate=0.0)
+
+
 def test_a_kernel_in_the_mixture_bounds_each_hypothesis_loss():
     fm = FixModel(
         pairing_sigma=2.0, floor_sigma=1.0, spread_weight=1.0, correlation_steps=1.0

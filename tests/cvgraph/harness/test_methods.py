@@ -109,6 +109,22 @@ def test_the_imu_chains_hypotheses_take_their_own_inflation():
         steps("imu:mh", ["imu.hypothesis_correlation_steps=0"])
 
 
+def test_the_imu_chains_hypotheses_may_have_their_own_gate():
+    amap = pf.AerialMap(np.zeros((1, 2)), np.zeros((1, 2)))
+    rng = np.random.default_rng(0)
+
+    def gate(name, sets=()):
+        est = methods.build(name, load_config(None, list(sets)), amap, rng, 0.2)
+        return est.model.hypothesis_gate
+
+    assert gate("isam2:mh") is None and gate("imu:mh") is None
+    assert gate("imu:mh", ["imu.hypothesis_gate=6"]) == 6.0
+    assert gate("isam2:mh", ["imu.hypothesis_gate=6"]) is None
+    assert gate("imu:mh", ["graph.hypothesis_gate=2"]) == 2.0  # null: the graph's
+    with pytest.raises(CvgraphError, match=r"imu\.hypothesis_gate"):
+        gate("imu:mh", ["imu.hypothesis_gate=-1"])
+
+
 @pytest.mark.parametrize("bad", ["ekf", "pf:gps", "ekf:capf", "pf"])
 def test_an_unknown_method_names_what_is_known(bad):
     with pytest.raises(CvgraphError, match=r"unknown method.*ESTIMATOR:MODEL"):
