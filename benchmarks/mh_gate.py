@@ -109,17 +109,8 @@ class GatedMixtureFix(PrunedMixtureFix):
         self.g2, self.raw = g2, raw
 
     def keep(self, mix, predicted) -> np.ndarray:
-        mu, cov = np.asarray(predicted.mean), np.asarray(predicted.cov)
-        d = mix.means - mu
         # raw: a fix's one-step covariance, before the correlated-fix inflation
-        shrink = self.base.fixes.correlation_steps if self.raw else 1.0
-        g2 = np.array(
-            [
-                r @ np.linalg.solve(c / shrink + cov, r)
-                for r, c in zip(d, mix.covs, strict=True)
-            ]
-        )
-        return g2 <= self.g2
+        return self.base.prediction_distances(mix, predicted, self.raw) <= self.g2
 
 
 def factory(spec: str):

@@ -220,15 +220,7 @@ class MixtureFix:
     def gated(self, mix: MixturePrior, predicted: Gaussian) -> MixturePrior:
         """``mix`` without the later hypotheses beyond ``hypothesis_gate`` of
         ``predicted``; the kept weights scaled back to the mixture's total."""
-        one_step = mix.covs / self.fixes.correlation_steps
-        d = mix.means - predicted.mean
-        g2 = np.array(
-            [
-                r @ np.linalg.solve(c + predicted.cov, r)
-                for r, c in zip(d, one_step, strict=True)
-            ]
-        )
-        keep = g2 <= self.hypothesis_gate
+        keep = self.prediction_distances(mix, predicted) <= self.hypothesis_gate
         keep[0] = True  # the largest is kept, as the single-hypothesis model keeps it
         if keep.all():
             return mix
@@ -238,4 +230,19 @@ class MixtureFix:
             means=mix.means[keep],
             covs=mix.covs[keep],
             weights=w * mix.weights.sum() / w.sum(),
+        )
+
+    def prediction_distances(
+        self, mix: MixturePrior, predicted: Gaussian, one_step: bool = True
+    ) -> np.ndarray:
+        """Each hypothesis' squared Mahalanobis distance from ``predicted``:
+        by its covariance, with ``one_step`` before the correlated-fix
+        inflation, plus the prediction's."""
+        shrink = self.fixes.correlation_steps if one_step else 1.0
+        d = mix.means - predicted.mean
+        return np.array(
+            [
+                r @ np.linalg.solve(c / shrink + predicted.cov, r)
+                for r, c in zip(d, mix.covs, strict=True)
+            ]
         )
