@@ -14,6 +14,11 @@ Measured (stop 37; repetitive city): right on 0.951 / 0.916 / 0.879 of
 such clusters on development seeds 7 / 8 / 9 and 0.902 / 0.911 on report
 seeds 1 / 2; with 3 members 0.856 / 0.917 / 0.632, best member ranked 7th
 or later 0.66–0.88, 8 or 9 members 0.97–1.00 (``mh_cues.py`` tries gates).
+Recurrence (stop 42; the cluster carried back ``LAG`` steps by the true
+motion): on seeds 7 / 8 / 9 / 3 / 4 / 0 / 1 / 2 a recurring cluster is right
+0.998 / 0.988 / 0.997 / 0.992 / 0.997 / 1.000 / 0.982 / 0.988, one that has
+not 0.847 / 0.701 / 0.729 / 0.763 / 0.691 / 0.794 / 0.771 / 0.664
+(``mh_persist.py`` tries it as a gate and a weight).
 """
 
 from __future__ import annotations

@@ -64,8 +64,6 @@ are within 0.02 m of imu:mh.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 from _regimes import mixture_method, split_estimator, variant_study
 
@@ -93,10 +91,7 @@ class PrunedMixtureFix:
         (mix,) = answer.priors
         keep = np.asarray(self.keep(mix, predicted), dtype=bool)
         keep[0] = True  # the largest is the fix model's one, under its kernel
-        weights = mix.weights[keep]
-        if self.renormalise:
-            weights = weights * mix.weights.sum() / weights.sum()
-        kept = replace(mix, means=mix.means[keep], covs=mix.covs[keep], weights=weights)
+        kept = mix.reweighted(keep, self.renormalise)
         return pf.Priors((kept,), answer.fix, answer.reason)
 
 

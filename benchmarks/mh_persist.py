@@ -101,19 +101,7 @@ class PersistentMixtureFix(pf.MixtureFix):
         self.past.append(means - self.odo)
         if mix is None or scale.min() == 1.0:
             return mix, fix, reason
-        keep = np.flatnonzero(scale > 0)
-        w = mix.weights[keep] * scale[keep]
-        mix = pf.MixturePrior(
-            mix.means[keep],
-            mix.covs[keep],
-            (1.0 - self.null_weight) * w / w.sum(),
-            mix.null_weight,
-            mix.null_area,
-            mix.kernel,
-            mix.kernel_width,
-            mix.choose_by,
-        )
-        return mix, fix, None
+        return mix.reweighted(scale), fix, None
 
 
 def factory(spec: str):

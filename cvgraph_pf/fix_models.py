@@ -222,15 +222,7 @@ class MixtureFix:
         ``predicted``; the kept weights scaled back to the mixture's total."""
         keep = self.prediction_distances(mix, predicted) <= self.hypothesis_gate
         keep[0] = True  # the largest is kept, as the single-hypothesis model keeps it
-        if keep.all():
-            return mix
-        w = mix.weights[keep]
-        return replace(
-            mix,
-            means=mix.means[keep],
-            covs=mix.covs[keep],
-            weights=w * mix.weights.sum() / w.sum(),
-        )
+        return mix if keep.all() else mix.reweighted(keep)
 
     def prediction_distances(
         self, mix: MixturePrior, predicted: Gaussian, one_step: bool = True

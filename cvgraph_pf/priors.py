@@ -12,7 +12,7 @@ on a grid (``site_from_likelihood``), or a particle filter's cloud
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -112,6 +112,18 @@ class MixturePrior:
         return PositionPrior(
             self.means[c], self.covs[c], self.kernel, self.kernel_width
         )
+
+    def reweighted(self, scale: np.ndarray, renormalise: bool = True) -> MixturePrior:
+        """The mixture with each hypothesis' weight times ``scale (C,)`` (a
+        boolean mask keeps or drops), those at 0 dropped; with ``renormalise``
+        the kept weights are scaled back to the hypotheses' total, so that
+        the null's share stays."""
+        scale = np.asarray(scale, dtype=np.float64)
+        keep = scale > 0
+        w = self.weights[keep] * scale[keep]
+        if renormalise:
+            w = w * self.weights.sum() / w.sum()
+        return replace(self, means=self.means[keep], covs=self.covs[keep], weights=w)
 
     def log_density(self, points: np.ndarray) -> np.ndarray:
         """The log of the mixture's density at each point ``(M, 2)`` (under

@@ -16,6 +16,7 @@ from cvgraph_pf import (
     Gaussian,
     InformationSite,
     MixtureFix,
+    MixturePrior,
     ParticleFilter,
     RobustFix,
     robust_loss,
@@ -299,6 +300,23 @@ def test_a_gate_keeps_later_hypotheses_only_near_the_prediction():
     )
     with pytest.raises(CvgraphError, match="hypothesis_gate"):
         MixtureFix(fm, hypothesis_gate=0.0)
+
+
+def test_a_reweighted_mixture_keeps_the_nulls_share():
+    mix = MixturePrior(
+        np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0]]),
+        np.array([np.eye(2)] * 3),
+        np.array([0.5, 0.25, 0.05]),
+        0.2,
+        1e4,
+    )
+    soft = mix.reweighted(np.array([1.0, 0.1, 0.0]))
+    # 0.5 and 0.025, scaled back to the hypotheses' 0.8; the third dropped.
+    np.testing.assert_allclose(soft.means, [[0, 0], [10, 0]])
+    np.testing.assert_allclose(soft.weights, np.array([0.5, 0.025]) * 0.8 / 0.525)
+    as_given = mix.reweighted(np.array([True, False, True]), renormalise=False)
+    np.testing.assert_allclose(as_given.weights, [0.5, 0.05])
+    assert soft.null_weight == as_given.null_weight == 0.2
 
 
 def test_a_kernel_in_the_mixture_bounds_each_hypothesis_loss():
