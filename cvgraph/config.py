@@ -219,7 +219,7 @@ class ImuConfig:
     window_steps: int | None = 50
     # imu:mh's own inflation and gate (None: graph's; README "raw-IMU graph")
     hypothesis_correlation_steps: float | None = 15.0
-    hypothesis_gate: float | None = None
+    hypothesis_gate: float | None = 6.0
     # imu:mh's hypotheses assigned again over this many keys (None: committed)
     redecide_steps: int | None = None
     optimizer: str = "gauss-newton"  # iSAM2's step, or "dogleg" (imu.ImuLocalizer)

@@ -117,10 +117,13 @@ def test_the_imu_chains_hypotheses_may_have_their_own_gate():
         est = methods.build(name, load_config(None, list(sets)), amap, rng, 0.2)
         return est.model.hypothesis_gate
 
-    assert gate("isam2:mh") is None and gate("imu:mh") is None
-    assert gate("imu:mh", ["imu.hypothesis_gate=6"]) == 6.0
-    assert gate("isam2:mh", ["imu.hypothesis_gate=6"]) is None
-    assert gate("imu:mh", ["graph.hypothesis_gate=2"]) == 2.0  # null: the graph's
+    assert gate("isam2:mh") is None and gate("imu:mh") == 6.0
+    assert gate("imu:mh", ["imu.hypothesis_gate=9"]) == 9.0
+    assert gate("isam2:mh", ["imu.hypothesis_gate=9"]) is None
+    assert gate("imu:mh", ["graph.hypothesis_gate=2"]) == 6.0  # its own first
+    assert gate("imu:mh", ["imu.hypothesis_gate=null"]) is None  # null: the graph's
+    both = ["imu.hypothesis_gate=null", "graph.hypothesis_gate=2"]
+    assert gate("imu:mh", both) == 2.0
     with pytest.raises(CvgraphError, match=r"imu\.hypothesis_gate"):
         gate("imu:mh", ["imu.hypothesis_gate=-1"])
 
