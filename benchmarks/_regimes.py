@@ -61,13 +61,16 @@ def mixture_method(spec: str, wrap: Callable):
     ``E/…`` with E ``isam2`` (also when absent) or ``imu``
     (``split_estimator``), and the model is ``wrap(cfg, mixture)`` around
     that estimator's own ``MixtureFix`` (the IMU chain's with its own
-    inflation)."""
+    inflation). The IMU chain's gate at the prediction, its default since
+    stop 43, is left off: it is one of the rules these studies compare
+    (``mh_gate.py``), and their figures were measured without it."""
     if split_estimator(spec)[0] == "isam2":
         return graph_method(
             lambda cfg: wrap(cfg, pf.MixtureFix.from_config(cfg.graph, cfg.ppf))
         )
 
     def build(cfg, amap, rng, step_s):
+        cfg = replace(cfg, imu=replace(cfg.imu, hypothesis_gate=None))
         chain = methods.build("imu:mh", cfg, amap, rng, step_s)
         chain.model = wrap(cfg, chain.model)
         return chain

@@ -82,9 +82,8 @@ class PersistentMixtureFix(pf.MixtureFix):
     def moved(self, motion) -> None:
         self.odo = self.odo + motion.delta
 
-    def _recurred(self, mean: np.ndarray) -> int:
+    def _recurred(self, mean: np.ndarray, old: list[np.ndarray]) -> int:
         here = mean - self.odo
-        old = list(self.past)[: max(len(self.past) - self.lag + 1, 0)]
         return sum(
             bool(len(m)) and np.min(np.linalg.norm(m - here, axis=1)) <= self.radius
             for m in old
@@ -94,8 +93,10 @@ class PersistentMixtureFix(pf.MixtureFix):
         mix, fix, reason = super().mixture(evidence, aerial_map)
         n = 0 if mix is None else len(mix.means)
         scale = np.ones(n)
+        # the steps from lag back, taken once for every later hypothesis
+        old = list(self.past)[: max(len(self.past) - self.lag + 1, 0)]
         for i in range(1, n):
-            if self._recurred(mix.means[i]) < self.need:
+            if self._recurred(mix.means[i], old) < self.need:
                 scale[i] = self.factor
         means = np.zeros((0, 2)) if mix is None else np.asarray(mix.means)
         self.past.append(means - self.odo)
