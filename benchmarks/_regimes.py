@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections.abc import Callable
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 
@@ -21,6 +23,14 @@ REGIMES = {
     "grid": (None, ["synthcity.style=grid"]),
     "hard": (HARD, []),
 }
+
+
+@contextmanager
+def scratch_results(prefix: str) -> Iterator[Path]:
+    """A results folder for one ``run_comparison`` that a study reads and
+    drops (the folder does not exist yet; its parent goes on exit)."""
+    with tempfile.TemporaryDirectory(prefix=f"cvgraph-{prefix}-") as tmp:
+        yield Path(tmp) / "r"
 
 
 def study_parser(doc: str, seeds: str = "0,1,2", regime: str = "default"):
@@ -163,18 +173,16 @@ def error_table(
     with ``ms``, the median and 99th-percentile milliseconds per step
     (complete / test; comparable only within one seed's row, the first
     method also pays for the evidence's memoised fixes)."""
-    import tempfile
-
     from cvgraph.harness.compare import run_comparison
 
     print("| seed | " + " | ".join(names) + " |  (mean error m, complete / test)")
     print("|---:|" + "---:|" * len(names))
     for s in seeds.split(","):
         cfg = regime_config(regime, int(s))
-        out = Path(tempfile.mkdtemp(prefix="cvgraph-errors-")) / "r"
-        result = run_comparison(
-            cfg, "synthcity", names, runs or cfg.runs, "known", out, progress=False
-        )
+        with scratch_results("errors") as out:
+            result = run_comparison(
+                cfg, "synthcity", names, runs or cfg.runs, "known", out, progress=False
+            )
         by = {(r["method"], r["split"]): r for r in result["metrics"]}
         for r in by.values():
             r["worse_3sigma"] = min(r["within_3sigma_x"], r["within_3sigma_y"])

@@ -10,11 +10,10 @@ convergence against the known start's error over the same steps.
 from __future__ import annotations
 
 import argparse
-import tempfile
 from pathlib import Path
 
 import numpy as np
-from _regimes import every_seed, regime_config
+from _regimes import every_seed, regime_config, scratch_results
 
 from cvgraph.harness.compare import run_comparison
 from cvgraph.harness.files import read_errors_csv
@@ -28,14 +27,13 @@ def _errors(out: Path) -> dict:
 
 def one(regime: str, seed: int, methods: list[str]) -> list[dict]:
     cfg = regime_config(regime, seed)
-    base = Path(tempfile.mkdtemp(prefix="cvgraph-global-"))
     res = {}
     for start in ("global", "known"):
-        out = base / start
-        res[start] = run_comparison(
-            cfg, "synthcity", methods, cfg.runs, start, out, progress=False
-        )
-        res[start + "_errors"] = _errors(out)
+        with scratch_results("global") as out:
+            res[start] = run_comparison(
+                cfg, "synthcity", methods, cfg.runs, start, out, progress=False
+            )
+            res[start + "_errors"] = _errors(out)
     rows = []
     for p in res["global"]["per_run"]:
         key = (p["split"], p["method"], p["run"])

@@ -10,11 +10,10 @@ difference in mean error; then the 50-step windows where ``mh`` loses most.
 
 from __future__ import annotations
 
-import tempfile
 from pathlib import Path
 
 import numpy as np
-from _regimes import regime_config, study_parser
+from _regimes import regime_config, scratch_results, study_parser
 
 import cvgraph_pf as pf
 from cvgraph.data.registry import resolve
@@ -76,11 +75,11 @@ def main() -> None:
     fix, mh = METHODS
     for s in args.seeds.split(","):
         cfg = regime_config(args.regime, int(s))
-        out = Path(tempfile.mkdtemp(prefix="cvgraph-mh-steps-")) / "r"
-        run_comparison(
-            cfg, "synthcity", list(METHODS), cfg.runs, "known", out, progress=False
-        )
-        errors = step_errors(out)
+        with scratch_results("mh-steps") as out:
+            run_comparison(
+                cfg, "synthcity", list(METHODS), cfg.runs, "known", out, progress=False
+            )
+            errors = step_errors(out)
         resolved = resolve("synthcity", cfg)
         ds = resolved.load()
         desc = ensure_descriptors(resolved, ds, cfg.train, progress=False)

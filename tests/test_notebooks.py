@@ -50,9 +50,13 @@ def test_there_are_notebooks():
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
-def test_notebook_runs_and_is_committed_without_outputs(path, results, monkeypatch):
+def test_notebook_runs_and_is_committed_without_outputs(
+    path, results, monkeypatch, tmp_path
+):
     nb = nbformat.read(path, as_version=4)
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code")
+    # design_choices makes its smoke sweep in a temporary folder: keep it here.
+    monkeypatch.setenv("TMPDIR", str(tmp_path))
     monkeypatch.setenv("CVGRAPH_RESULTS", str(results))
     monkeypatch.setenv(
         "CVGRAPH_SMOKE", str(Path(__file__).parents[1] / "configs/sweeps/smoke.yaml")
