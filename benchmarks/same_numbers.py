@@ -43,20 +43,17 @@ SETS = [
 TIMINGS = {"step_ms", "step_ms_p99", "wall_s"}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--methods", default=",".join(METHODS))
-    ap.add_argument("--starts", default="known,unknown")
-    args = ap.parse_args()
-    root = Path(tempfile.mkdtemp(prefix="cvgraph-same-"))
+def _figures(root: Path, methods: list[str], starts: list[str]) -> dict:
+    """Every metric but the timings, per start, method and split, on a tiny
+    city made (with its cache) under ``root``."""
     os.environ["CVGRAPH_DATA"] = str(root / "cache")
     path = ensure_synthcity(TINY_CITY, [120], [(50.0, -50.0)], root / "data")
     out = {}
-    for start in args.starts.split(","):
+    for start in starts:
         result = run_comparison(
             load_config(None, SETS),
             str(path),
-            args.methods.split(","),
+            methods,
             2,
             start,
             root / f"out-{start}",
@@ -66,6 +63,16 @@ def main() -> None:
             key = f"{start}/{m['method']}/{m['split']}"
             out[key] = {k: v for k, v in m.items() if k not in TIMINGS}
         out[f"{start}/evidence"] = result["evidence"]
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--methods", default=",".join(METHODS))
+    ap.add_argument("--starts", default="known,unknown")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory(prefix="cvgraph-same-") as tmp:
+        out = _figures(Path(tmp), args.methods.split(","), args.starts.split(","))
     print(json.dumps(out, sort_keys=True, indent=1, default=float))
 
 
