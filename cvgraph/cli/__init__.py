@@ -173,7 +173,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
 
     sweep = load_sweep(args.sweep)
     store = Path(args.store) if args.store else data_root() / "sweeps"
-    out = run_sweep(sweep, store, args.scheduler, args.workers, progress=not args.quiet)
+    out = run_sweep(
+        sweep,
+        store,
+        args.scheduler,
+        args.workers,
+        progress=not args.quiet,
+        data_root=Path(args.data_root) if args.data_root else None,
+    )
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -259,6 +266,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="ADDRESS of a Dask scheduler, or 'serial'")
     p.add_argument("--workers", type=int, help="local worker processes (default ≤ 2)")
     p.add_argument("--store", help="artefact store shared by all workers")
+    p.add_argument(
+        "--data-root",
+        help="datasets, networks and descriptors from this data root (default: "
+        "the store's own; e.g. $CVGRAPH_DATA to reuse what compare trained)",
+    )
     p.add_argument("-q", "--quiet", action="store_true")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_cmd_sweep)

@@ -63,10 +63,15 @@ def run_sweep(
     scheduler: str | None = None,
     workers: int | None = None,
     progress: bool = True,
+    data_root: Path | None = None,
 ) -> dict:
-    """Compute every (cell, run) not already done; write the tidy table."""
+    """Compute every (cell, run) not already done; write the tidy table.
+
+    Datasets, networks and descriptors live in the store's own ``data`` folder
+    unless ``data_root`` names another (e.g. the one ``cvgraph compare`` uses,
+    so that the sweep reuses the networks it already trained)."""
     store = Path(store)
-    data_root = str(store / "data")
+    data_root = str(Path(data_root) if data_root else store / "data")
     threads = sweep.threads
     cells = sweep.cells
     group_of = {c.key(): _group(c.as_sets()) for c in cells}

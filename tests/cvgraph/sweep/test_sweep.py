@@ -153,3 +153,26 @@ def test_sweep_plot_draws_the_study_from_the_table(tmp_path):
     assert {r["study"] for r in rows} == {"dataset.altitude"}
     paths = draw_sweep(tmp_path / "smoke")
     assert {p.name for p in paths} == {"against_altitude.png", "against_altitude.pdf"}
+
+
+def test_a_sweep_on_a_shared_data_root_reuses_its_networks(tmp_path):
+    shared = tmp_path / "shared"
+    sweep = load_sweep(SMOKE)
+    first = run_sweep(
+        sweep, tmp_path / "a", scheduler="serial", progress=False, data_root=shared
+    )
+    assert not (tmp_path / "a" / "data").exists()
+    made = {p: p.stat().st_mtime_ns for p in shared.rglob("*") if p.is_file()}
+    assert any("models" in p.parts for p in made)
+    second = run_sweep(
+        sweep, tmp_path / "b", scheduler="serial", progress=False, data_root=shared
+    )
+    # Nothing trained, rendered or embedded again, and the same numbers.
+    assert {p: p.stat().st_mtime_ns for p in made} == made
+    assert sorted(p for p in shared.rglob("*") if p.is_file()) == sorted(made)
+    timings = ("step_ms", "step_ms_p99")
+    rows = [
+        [{k: v for k, v in r.items() if k not in timings} for r in _rows(Path(t))]
+        for t in (first["table"], second["table"])
+    ]
+    assert rows[0] == rows[1]

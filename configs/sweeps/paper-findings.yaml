@@ -1,0 +1,18 @@
+# The findings part of configs/sweeps/paper.yaml (the reference methods,
+# altitude, FOV, pitch) at today's training defaults (12 epochs), city seed 0.
+# For another seed, change base.synthcity.seed and name. With `--data-root` a
+# data root that already holds the networks (one training thread, as a sweep
+# trains) they are reused instead of trained again.
+name: paper-findings-seed0
+runs: 5
+splits: [complete, test]
+threads: 1
+base: {synthcity.seed: 0}
+grids:
+  - dataset.altitude: [30, 50, 70, 90, 110]
+    method: [dr, capf, fg-isam2]
+  - dataset.fov: [90, 120, 150]
+    method: [dr, capf, fg-isam2]
+  - dataset.pitch: [-50, -90]
+    method: [ppf, capf, fg-isam2, fg-smoother]
+  - method: [dr, ppf, capf, fg-isam2, fg-fixed-lag, fg-smoother]
