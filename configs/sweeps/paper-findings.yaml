@@ -1,8 +1,9 @@
 # The findings part of configs/sweeps/paper.yaml (the reference methods,
 # altitude, FOV, pitch) at today's training defaults (12 epochs), city seed 0.
-# For another seed, change base.synthcity.seed and name. With `--data-root` a
-# data root that already holds the networks (one training thread, as a sweep
-# trains) they are reused instead of trained again.
+# For another seed, change base.synthcity.seed and name; stops 37-38 ran it
+# with base {synthcity.seed: 2, train.epochs: 9} as paper-seed2-findings.
+# With `--data-root` a data root that already holds the networks (one
+# training thread, as a sweep trains), they are reused, not trained again.
 name: paper-findings-seed0
 runs: 5
 splits: [complete, test]

@@ -179,7 +179,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         args.scheduler,
         args.workers,
         progress=not args.quiet,
-        data_root=Path(args.data_root) if args.data_root else None,
+        data_root=args.data_root,
     )
     if args.json:
         print(json.dumps(out, indent=2))

@@ -63,7 +63,7 @@ def run_sweep(
     scheduler: str | None = None,
     workers: int | None = None,
     progress: bool = True,
-    data_root: Path | None = None,
+    data_root: str | Path | None = None,
 ) -> dict:
     """Compute every (cell, run) not already done; write the tidy table.
 
