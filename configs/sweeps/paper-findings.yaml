@@ -1,7 +1,8 @@
 # The findings part of configs/sweeps/paper.yaml (the reference methods,
 # altitude, FOV, pitch) at today's training defaults (12 epochs), city seed 0.
-# For another seed, change base.synthcity.seed and name; stops 37-38 ran it
-# with base {synthcity.seed: 2, train.epochs: 9} as paper-seed2-findings.
+# For another seed: --set synthcity.seed=1 (a table of its own name, or
+# --name paper-findings-seed1); stops 37-38 ran it with base
+# {synthcity.seed: 2, train.epochs: 9} as paper-seed2-findings.
 # With `--data-root` a data root that already holds the networks (one
 # training thread, as a sweep trains), they are reused, not trained again.
 name: paper-findings-seed0

@@ -12,16 +12,16 @@ from ..errors import CvgraphError
 from .data import add_dataset_commands, add_record_commands
 
 
+def _add_set_arg(p: argparse.ArgumentParser, help: str) -> None:
+    p.add_argument(
+        "--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+        help=help,
+    )  # fmt: skip
+
+
 def _add_config_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("-c", "--config", help="a YAML config (default: the paper's)")
-    p.add_argument(
-        "--set",
-        dest="overrides",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override one config key, e.g. --set filter.n_particles=1000",
-    )
+    _add_set_arg(p, "override one config key, e.g. --set filter.n_particles=1000")
 
 
 def _cmd_config(args: argparse.Namespace) -> int:
@@ -171,7 +171,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from ..sweep.run import run_sweep
     from ..sweep.spec import load_sweep
 
-    sweep = load_sweep(args.sweep)
+    sweep = load_sweep(args.sweep, args.overrides, args.name)
     store = Path(args.store) if args.store else data_root() / "sweeps"
     out = run_sweep(
         sweep,
@@ -270,6 +270,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--data-root",
         help="datasets, networks and descriptors from this data root (default: "
         "the store's own; e.g. $CVGRAPH_DATA to reuse what compare trained)",
+    )
+    _add_set_arg(p, "override a key of the sweep file's base, e.g. synthcity.seed=1")
+    p.add_argument(
+        "--name",
+        help="the table's name (default: the file's, with the --set overrides)",
     )
     p.add_argument("-q", "--quiet", action="store_true")
     p.add_argument("--json", action="store_true")

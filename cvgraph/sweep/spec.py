@@ -6,10 +6,11 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..config import load_config
+from ..config import load_config, parse_override
 from ..errors import CvgraphError
 from ..harness import methods
 from ..io import read_yaml
@@ -88,8 +89,37 @@ def _method(path: Path, i: int, point: dict, base: dict) -> str:
     return name
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Parse and validate a sweep file."""
+def _base_sets(p: Path, sets: list[str], grids: list) -> dict:
+    """``--set key=value`` texts as base entries; a key the grids vary, or a
+    method axis, cannot be fixed from outside."""
+    varied = {k for g in grids if isinstance(g, dict) for k in g}
+    out = {}
+    for text in sets:
+        value = parse_override(text)
+        key = text.split("=", 1)[0]
+        for part in key.split("."):
+            value = value[part]
+        if key in _METHOD_AXES or key in varied:
+            raise CvgraphError(
+                f"{p}: --set {key}: the sweep's grids vary it; choose it there"
+            )
+        out[key] = value
+    return out
+
+
+def _derived_name(name: str, extra: dict) -> str:
+    """The table's name when ``--set`` changed the base: the file's name with
+    each override appended, so that each variant keeps its own table."""
+    shown = {k: v if isinstance(v, str) else json.dumps(v) for k, v in extra.items()}
+    tail = "+".join(f"{k}={v}" for k, v in shown.items())
+    return re.sub(r"[^A-Za-z0-9._=+-]", "_", f"{name}+{tail}")
+
+
+def load_sweep(
+    path: str | Path, sets: list[str] = (), name: str | None = None
+) -> Sweep:
+    """Parse and validate a sweep file; ``sets`` (``key=value``) override its
+    base, and ``name`` its name (by default the name with the overrides)."""
     p = Path(path)
     data = read_yaml(p)
     if not isinstance(data, dict):
@@ -103,6 +133,8 @@ def load_sweep(path: str | Path) -> Sweep:
         raise CvgraphError(
             f"{p}: needs 'base' (a mapping) and 'grids' (a list of mappings)"
         )
+    extra = _base_sets(p, list(sets), grids)
+    base = {**base, **extra}
     _check_overrides(p, base)
     cells: dict[str, Cell] = {}
     for i, grid in enumerate(grids):
@@ -128,8 +160,15 @@ def load_sweep(path: str | Path) -> Sweep:
                 old = cells[cell.key()]
                 cell = Cell(old.overrides, old.method, old.axes | cell.axes)
             cells[cell.key()] = cell
+    if name is None:
+        name = str(data.get("name", p.stem))
+        name = _derived_name(name, extra) if extra else name
+    elif not re.fullmatch(r"[A-Za-z0-9._=+-]+", name) or set(name) == {"."}:
+        raise CvgraphError(
+            f"--name {name!r}: a table's folder name (letters, digits, . _ = + -)"
+        )
     return Sweep(
-        str(data.get("name", p.stem)),
+        name,
         int(data.get("runs", 5)),
         tuple(data.get("splits", ["complete", "test"])),
         int(data.get("threads", 1)),

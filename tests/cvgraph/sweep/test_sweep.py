@@ -112,6 +112,37 @@ def test_bad_sweep_files_are_named(tmp_path):
         load_sweep(f)
 
 
+def test_set_overrides_the_base_and_names_its_own_table(tmp_path):
+    plain = load_sweep(SMOKE)
+    seeded = load_sweep(SMOKE, ["synthcity.seed=3", "synthcity.style=grid"])
+    assert seeded.name == "smoke+synthcity.seed=3+synthcity.style=grid"
+    assert len(seeded.cells) == len(plain.cells)
+    for old, new in zip(plain.cells, seeded.cells, strict=True):
+        assert dict(new.overrides) == {
+            **dict(old.overrides),
+            "synthcity.seed": 3,
+            "synthcity.style": "grid",
+        }
+        assert new.method == old.method and new.axes == old.axes
+        cfg = seeded.config(new)
+        assert (cfg.synthcity.seed, cfg.synthcity.style) == (3, "grid")
+    # --set wins over the file's base; --name replaces the derived name.
+    tiny = load_sweep(SMOKE, ["train.preset=cpu"], name="smoke-cpu")
+    assert tiny.name == "smoke-cpu"
+    assert {dict(c.overrides)["train.preset"] for c in tiny.cells} == {"cpu"}
+    with pytest.raises(CvgraphError, match=r"smoke\.yaml: --set dataset\.altitude"):
+        load_sweep(SMOKE, ["dataset.altitude=70"])  # a grid axis
+    with pytest.raises(CvgraphError, match="--set method"):
+        load_sweep(SMOKE, ["method=capf"])
+    unknown = r"smoke\.yaml.*unknown key 'synthcity\.sed'"
+    with pytest.raises(CvgraphError, match=unknown):
+        load_sweep(SMOKE, ["synthcity.sed=1"])
+    with pytest.raises(CvgraphError, match="expected key=value"):
+        load_sweep(SMOKE, ["synthcity.seed"])
+    with pytest.raises(CvgraphError, match=r"--name '\.\./x'"):
+        load_sweep(SMOKE, name="../x")
+
+
 def test_a_killed_sweep_resumes_without_recomputing(tmp_path):
     store = tmp_path / "store"
     cmd = [
