@@ -14,6 +14,6 @@ base: {synthcity.seed: 0}
 grids:
   - dataset.altitude: [50, 110]
     method: [dr, capf, fg-isam2]
-  - dataset.altitude: 110
-    synthcity.aerial_px: 141
+  - dataset.altitude: 110         # held (a single value), not an axis
+    synthcity.aerial_px: [141]     # the study: "synthcity.aerial_px"
     method: [dr, capf, fg-isam2]

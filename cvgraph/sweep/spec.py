@@ -24,7 +24,7 @@ class Cell:
 
     overrides: tuple[tuple[str, object], ...]
     method: str
-    axes: frozenset[str] = frozenset()  # the grid keys that vary it (not in key())
+    axes: frozenset[str] = frozenset()  # the grid lists that vary it (not in key())
 
     def as_sets(self) -> list[str]:
         return [f"{k}={json.dumps(v)}" for k, v in self.overrides]
@@ -149,13 +149,15 @@ def load_sweep(
             raise CvgraphError(
                 f"{p}: grids[{i}]: give 'method', or 'estimator' and 'model', not both"
             )
+        # A list is an axis of the grid's study; a single value, held fixed.
+        listed = frozenset(k for k, v in grid.items() if isinstance(v, list))
         axes = {k: v if isinstance(v, list) else [v] for k, v in grid.items()}
         for values in itertools.product(*axes.values()):
             point = dict(zip(axes, values, strict=True))
             _check_overrides(p, point)
             method = _method(p, i, point, base)
             merged = {**base, **point}
-            cell = Cell(tuple(sorted(merged.items())), str(method), frozenset(point))
+            cell = Cell(tuple(sorted(merged.items())), str(method), listed & set(point))
             if cell.key() in cells:  # the same cell from another grid
                 old = cells[cell.key()]
                 cell = Cell(old.overrides, old.method, old.axes | cell.axes)

@@ -95,6 +95,15 @@ def test_a_failing_cell_does_not_stop_the_others(tmp_path):
     assert out["rows"] == 2 * 2 * 2  # the capf cells finished
 
 
+def test_a_single_value_in_a_grid_is_held_not_an_axis():
+    sweep = load_sweep(SMOKE.parent / "altitude-sampling.yaml")
+    studies = {c.study: set() for c in sweep.cells}
+    for c in sweep.cells:
+        studies[c.study].add(dict(c.overrides).get("synthcity.aerial_px"))
+    # The 141-pixel cells are their own study, apart from the altitude one.
+    assert studies == {"dataset.altitude": {None}, "synthcity.aerial_px": {141}}
+
+
 def test_bad_sweep_files_are_named(tmp_path):
     f = tmp_path / "s.yaml"
     f.write_text("base: {}\ngrids:\n  - {dataset.altitud: [50], method: [capf]}\n")
