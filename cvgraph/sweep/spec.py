@@ -16,6 +16,7 @@ from ..harness import methods
 from ..io import read_yaml
 
 KNOWN = {"name", "base", "runs", "grids", "splits", "threads"}
+_NAME_CHARS = "A-Za-z0-9._=+-"  # what a table's folder name may hold
 
 
 @dataclass(frozen=True)
@@ -90,18 +91,18 @@ def _method(path: Path, i: int, point: dict, base: dict) -> str:
 
 
 def _base_sets(p: Path, sets: list[str], grids: list) -> dict:
-    """``--set key=value`` texts as base entries; a key the grids vary, or a
+    """``--set key=value`` texts as base entries; a key a grid sets, or a
     method axis, cannot be fixed from outside."""
-    varied = {k for g in grids if isinstance(g, dict) for k in g}
+    in_grids = {k for g in grids if isinstance(g, dict) for k in g}
     out = {}
     for text in sets:
         value = parse_override(text)
         key = text.split("=", 1)[0]
         for part in key.split("."):
             value = value[part]
-        if key in _METHOD_AXES or key in varied:
+        if key in _METHOD_AXES or key in in_grids:
             raise CvgraphError(
-                f"{p}: --set {key}: the sweep's grids vary it; choose it there"
+                f"{p}: --set {key}: the sweep's grids set it; choose it there"
             )
         out[key] = value
     return out
@@ -112,7 +113,7 @@ def _derived_name(name: str, extra: dict) -> str:
     each override appended, so that each variant keeps its own table."""
     shown = {k: v if isinstance(v, str) else json.dumps(v) for k, v in extra.items()}
     tail = "+".join(f"{k}={v}" for k, v in shown.items())
-    return re.sub(r"[^A-Za-z0-9._=+-]", "_", f"{name}+{tail}")
+    return re.sub(f"[^{_NAME_CHARS}]", "_", f"{name}+{tail}")
 
 
 def load_sweep(
@@ -165,7 +166,7 @@ def load_sweep(
     if name is None:
         name = str(data.get("name", p.stem))
         name = _derived_name(name, extra) if extra else name
-    elif not re.fullmatch(r"[A-Za-z0-9._=+-]+", name) or set(name) == {"."}:
+    elif not re.fullmatch(f"[{_NAME_CHARS}]+", name) or set(name) == {"."}:
         raise CvgraphError(
             f"--name {name!r}: a table's folder name (letters, digits, . _ = + -)"
         )

@@ -121,7 +121,7 @@ def test_bad_sweep_files_are_named(tmp_path):
         load_sweep(f)
 
 
-def test_set_overrides_the_base_and_names_its_own_table(tmp_path):
+def test_set_overrides_the_base_and_names_its_own_table():
     plain = load_sweep(SMOKE)
     seeded = load_sweep(SMOKE, ["synthcity.seed=3", "synthcity.style=grid"])
     assert seeded.name == "smoke+synthcity.seed=3+synthcity.style=grid"
