@@ -104,6 +104,34 @@ def test_a_single_value_in_a_grid_is_held_not_an_axis():
     assert studies == {"dataset.altitude": {None}, "synthcity.aerial_px": {141}}
 
 
+def test_the_top_down_sampling_cells_share_the_pitch_cells_networks():
+    def descriptor_identity(sweep, cell):
+        cfg = sweep.config(cell)
+        return repr((cfg.dataset, cfg.synthcity, cfg.train))
+
+    top = load_sweep(SMOKE.parent / "altitude-sampling-topdown.yaml")
+    findings = load_sweep(SMOKE.parent / "paper-findings.yaml")
+    low = {
+        descriptor_identity(top, c) for c in top.cells if c.study == "dataset.altitude"
+    }
+    at_90 = {
+        descriptor_identity(findings, c)
+        for c in findings.cells
+        if dict(c.overrides).get("dataset.pitch") == -90
+    }
+    assert len(low) == 1 and low == at_90
+    high = {
+        descriptor_identity(top, c) for c in top.cells if c.study != "dataset.altitude"
+    }
+    assert len(high) == 1
+    cfg = top.config(next(c for c in top.cells if c.study != "dataset.altitude"))
+    assert (cfg.dataset.altitude, cfg.dataset.pitch, cfg.synthcity.aerial_px) == (
+        110,
+        -90,
+        141,
+    )
+
+
 def test_bad_sweep_files_are_named(tmp_path):
     f = tmp_path / "s.yaml"
     f.write_text("base: {}\ngrids:\n  - {dataset.altitud: [50], method: [capf]}\n")
