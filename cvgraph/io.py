@@ -32,15 +32,17 @@ def _sibling(path: Path) -> Path:
     return path.with_name(f".{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
 
 
-def leftovers(folder: str | Path) -> list[Path]:
-    """The temporaries that killed writers left in ``folder`` (only safe to
-    remove while no writer can be live, e.g. under the folder's lock)."""
-    return sorted(Path(folder).glob(".*.tmp"))
+def leftovers(folder: str | Path, of: str | None = None) -> list[Path]:
+    """The temporaries that killed writers left in ``folder``; with ``of``,
+    only those of the target of that name. Only safe to remove while no
+    writer of them can be live, e.g. under the lock that guards their target:
+    a folder that holds several targets needs ``of``."""
+    return sorted(Path(folder).glob(f".{of}.*.tmp" if of else ".*.tmp"))
 
 
-def remove_leftovers(folder: str | Path) -> None:
-    """Remove ``leftovers(folder)``, files and folders alike."""
-    for stale in leftovers(folder):
+def remove_leftovers(folder: str | Path, of: str | None = None) -> None:
+    """Remove ``leftovers(folder, of)``, files and folders alike."""
+    for stale in leftovers(folder, of):
         if stale.is_dir():
             shutil.rmtree(stale, ignore_errors=True)
         else:

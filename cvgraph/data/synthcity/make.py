@@ -265,8 +265,11 @@ def ensure_synthcity(
 
 
 def _remove_leftovers(target: Path) -> None:
-    """Temporaries of a run that was killed (we hold the lock: none is live)."""
-    for folder in (target.parent, target, target / "ground", target / "aerial"):
+    """Temporaries of a run that was killed (we hold the lock: none is live).
+    The parent holds every city, each under its own lock, so only this
+    city's are ours to remove there."""
+    remove_leftovers(target.parent, of=target.name)
+    for folder in (target, target / "ground", target / "aerial"):
         remove_leftovers(folder)
 
 

@@ -213,10 +213,15 @@ def test_an_interrupted_generation_leaves_nothing_half_written(tmp_path, monkeyp
     # A writer killed outright (kill -9) leaves its temporary: the next run,
     # holding the lock, removes it.
     (target / "ground" / ".fov120.999-1.tmp").mkdir()
+    (target.parent / f".{target.name}.999-1.tmp").mkdir()
+    # Another city's base being written beside it, under that city's lock,
+    # is not this run's to remove.
+    (target.parent / ".0123456789ab.998-1.tmp").mkdir()
     monkeypatch.setattr(make.cv2, "imwrite", real)
     ensure_synthcity(TINY_CITY, [120], [], tmp_path)
     assert "fov120" in load_dataset(target).ground_variants
-    assert not leftovers(target / "ground") and not leftovers(target.parent)
+    assert not leftovers(target / "ground")
+    assert leftovers(target.parent) == [target.parent / ".0123456789ab.998-1.tmp"]
 
 
 def test_the_aerial_ray_marcher_on_a_hand_made_block():
