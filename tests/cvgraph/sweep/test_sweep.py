@@ -6,6 +6,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -120,16 +121,22 @@ def test_the_top_down_sampling_cells_share_the_pitch_cells_networks():
         if dict(c.overrides).get("dataset.pitch") == -90
     }
     assert len(low) == 1 and low == at_90
-    high = {
-        descriptor_identity(top, c) for c in top.cells if c.study != "dataset.altitude"
-    }
-    assert len(high) == 1
-    cfg = top.config(next(c for c in top.cells if c.study != "dataset.altitude"))
-    assert (cfg.dataset.altitude, cfg.dataset.pitch, cfg.synthcity.aerial_px) == (
-        110,
-        -90,
-        141,
-    )
+    high = {}
+    for c in top.cells:
+        if c.study != "dataset.altitude":
+            high.setdefault(c.study, set()).add(descriptor_identity(top, c))
+    assert sorted(high) == ["synthcity.aerial_fov", "synthcity.aerial_px"]
+    assert all(len(ids) == 1 for ids in high.values())
+    for c in top.cells:
+        cfg = top.config(c)
+        if c.study == "synthcity.aerial_px":
+            assert (cfg.dataset.altitude, cfg.dataset.pitch) == (110, -90)
+            assert (cfg.synthcity.aerial_px, cfg.synthcity.aerial_fov) == (141, 90)
+        if c.study == "synthcity.aerial_fov":
+            # the 50 m camera's 100 m footprint at 64 px
+            assert (cfg.dataset.altitude, cfg.synthcity.aerial_px) == (110, 64)
+            half = np.radians(cfg.synthcity.aerial_fov) / 2
+            assert 110 * np.tan(half) == pytest.approx(50, abs=0.01)
 
 
 def test_bad_sweep_files_are_named(tmp_path):
