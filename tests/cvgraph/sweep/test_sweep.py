@@ -6,7 +6,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
@@ -106,17 +105,15 @@ def test_a_single_value_in_a_grid_is_held_not_an_axis():
 
 
 def test_the_top_down_sampling_cells_share_the_pitch_cells_networks():
-    def descriptor_identity(sweep, cell):
-        cfg = sweep.config(cell)
-        return repr((cfg.dataset, cfg.synthcity, cfg.train))
+    from cvgraph.data.synthcity.render import AerialCamera
+    from cvgraph.sweep.run import _group  # the identity a sweep shares networks by
 
     top = load_sweep(SMOKE.parent / "altitude-sampling-topdown.yaml")
     findings = load_sweep(SMOKE.parent / "paper-findings.yaml")
-    low = {
-        descriptor_identity(top, c) for c in top.cells if c.study == "dataset.altitude"
-    }
+    assert top.threads == findings.threads  # the training threads, too
+    low = {_group(c.as_sets()) for c in top.cells if c.study == "dataset.altitude"}
     at_90 = {
-        descriptor_identity(findings, c)
+        _group(c.as_sets())
         for c in findings.cells
         if dict(c.overrides).get("dataset.pitch") == -90
     }
@@ -124,19 +121,20 @@ def test_the_top_down_sampling_cells_share_the_pitch_cells_networks():
     high = {}
     for c in top.cells:
         if c.study != "dataset.altitude":
-            high.setdefault(c.study, set()).add(descriptor_identity(top, c))
+            high.setdefault(c.study, set()).add(_group(c.as_sets()))
     assert sorted(high) == ["synthcity.aerial_fov", "synthcity.aerial_px"]
     assert all(len(ids) == 1 for ids in high.values())
+    fifty = AerialCamera(50, -90, 90, 64).metres_per_px
     for c in top.cells:
         cfg = top.config(c)
         if c.study == "synthcity.aerial_px":
             assert (cfg.dataset.altitude, cfg.dataset.pitch) == (110, -90)
             assert (cfg.synthcity.aerial_px, cfg.synthcity.aerial_fov) == (141, 90)
         if c.study == "synthcity.aerial_fov":
-            # the 50 m camera's 100 m footprint at 64 px
+            # the 50 m camera's 100 m footprint at 64 px: its sampling, too
             assert (cfg.dataset.altitude, cfg.synthcity.aerial_px) == (110, 64)
-            half = np.radians(cfg.synthcity.aerial_fov) / 2
-            assert 110 * np.tan(half) == pytest.approx(50, abs=0.01)
+            cam = AerialCamera(110, -90, cfg.synthcity.aerial_fov, 64)
+            assert cam.metres_per_px == pytest.approx(fifty, abs=0.01 / 32)
 
 
 def test_bad_sweep_files_are_named(tmp_path):
