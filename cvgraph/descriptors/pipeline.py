@@ -122,6 +122,11 @@ def _train_model(resolved: Resolved, ds: Dataset, train_cfg, out: Path, progress
     pairs = pairs.take(keep)
     others = other_city_pairs(resolved, ds, train_cfg)
     if others:
+        if train_cfg.positive_radius:  # their geotags share this city's frame
+            raise CvgraphError(
+                "train.positive_radius: not with train.other_cities, whose "
+                "geotags are in frames of their own"
+            )
         pairs = concat_pairs([pairs, *others])
     pano = ds.ground_variants[resolved.ground_variant].get("fov_deg", 0) >= 360
     pitch = ds.aerial_variants[resolved.aerial_variant].get("pitch_deg", -90)

@@ -121,6 +121,29 @@ def _photometric(x: torch.Tensor, gen: torch.Generator, amount: float) -> torch.
     return x * gain + offset
 
 
+class NearbyAerial:
+    """For each pair, the pairs whose aerial geotag lies within ``radius`` of
+    its pose (its own always among them): neighbour-aware positives, so that
+    the network is taught places, not images."""
+
+    def __init__(self, pairs: Pairs, radius: float):
+        from scipy.spatial import cKDTree
+
+        if radius < 0:
+            raise CvgraphError(f"train.positive_radius: {radius} m is negative")
+        lists = cKDTree(pairs.xy).query_ball_point(pairs.pose_xy, radius)
+        lists = [sorted(set(js) | {i}) for i, js in enumerate(lists)]
+        self.count = np.array([len(js) for js in lists])
+        self.start = np.concatenate([[0], np.cumsum(self.count)[:-1]])
+        self.flat = np.concatenate(lists).astype(np.int64)
+
+    def draw(self, idx: np.ndarray, gen: torch.Generator) -> np.ndarray:
+        """One pair near each of ``idx``, uniformly among its neighbours."""
+        u = torch.rand(len(idx), generator=gen, dtype=torch.float64).numpy()
+        pick = np.minimum((u * self.count[idx]).astype(np.int64), self.count[idx] - 1)
+        return self.flat[self.start[idx] + pick]
+
+
 def _kmeans_init(model: CVMNet, pairs: Pairs, seed: int) -> None:
     rng = np.random.default_rng(seed)
     pick = rng.choice(len(pairs), size=min(256, len(pairs)), replace=False)
@@ -144,6 +167,8 @@ def run_hash(cfg, data_key: str) -> str:
     settings = dataclasses.asdict(cfg)
     settings.pop("time_budget_s")
     settings.pop("shipped")
+    if settings["positive_radius"] == 0:  # off: the keys of models made before it
+        settings.pop("positive_radius")
     shape = PRESETS[cfg.preset].as_dict() if cfg.preset in PRESETS else None
     blob = json.dumps(
         {"train": settings, "network": shape, "data": data_key}, sort_keys=True
@@ -201,6 +226,7 @@ def train(
     elif cfg.kmeans_init:
         _kmeans_init(model, pairs, cfg.seed)
     xy = torch.from_numpy(pairs.xy).float()
+    near = NearbyAerial(pairs, cfg.positive_radius) if cfg.positive_radius else None
     g_all, a_all = pairs.ground, pairs.aerial
     this_call = 0.0  # the budget is per call: a resumed run gets it afresh
     for epoch in range(start_epoch, cfg.epochs):
@@ -216,12 +242,13 @@ def train(
         )
         for s in bar:
             idx = order[s * cfg.batch_size : (s + 1) * cfg.batch_size]
-            g, a = to_tensor(g_all[idx]), to_tensor(a_all[idx])
+            aidx = idx if near is None else near.draw(idx, gen)
+            g, a = to_tensor(g_all[idx]), to_tensor(a_all[aidx])
             if cfg.augment:
                 g, a = _augment(
                     g, a, gen, panorama and top_down, cfg.photometric_jitter
                 )
-            same = torch.cdist(xy[idx], xy[idx]) < cfg.negative_radius
+            same = torch.cdist(xy[aidx], xy[aidx]) < cfg.negative_radius
             dg, da = model(g, a)
             loss = soft_margin_triplet(dg, da, cfg.alpha, same, cfg.hard_fraction)
             opt.zero_grad(set_to_none=True)

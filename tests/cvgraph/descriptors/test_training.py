@@ -114,6 +114,34 @@ def test_the_time_budget_is_not_part_of_a_models_identity():
     )
 
 
+def test_neighbour_positives_are_drawn_among_the_aerial_images_near_a_pose():
+    # Geotags at 0, 6 and 30 m on one street; the poses beside them, 1 m off.
+    xy = np.array([[0.0, 0.0], [6.0, 0.0], [30.0, 0.0]])
+    blank = np.zeros((3, 1, 1, 3), np.uint8)
+    near = train_mod.NearbyAerial(
+        Pairs(blank, blank, xy, xy + np.array([1.0, 0.0])), 8.0
+    )
+    # Pose 0 at 1 m sees geotags 0 and 6; pose 1 at 7 m the same two; pose 2
+    # at 31 m only its own.
+    assert near.count.tolist() == [2, 2, 1]
+    gen = torch.Generator().manual_seed(0)
+    drawn = np.stack([near.draw(np.array([0, 1, 2]), gen) for _ in range(4000)])
+    assert set(drawn[:, 0]) == {0, 1} and set(drawn[:, 1]) == {0, 1}
+    assert (drawn[:, 2] == 2).all()
+    # Uniform among the two: 2000 ± 4σ (σ = √(4000/4) ≈ 32).
+    assert abs((drawn[:, 0] == 1).sum() - 2000) < 130
+    with pytest.raises(CvgraphError, match="positive_radius"):
+        train_mod.NearbyAerial(Pairs(blank, blank, xy, xy), -1.0)
+
+
+def test_neighbour_positives_are_part_of_a_models_identity_only_when_on():
+    assert train_mod.run_hash(_cfg(positive_radius=15.0), "d") != train_mod.run_hash(
+        _cfg(), "d"
+    )
+    # Off, it leaves every earlier model's identity as it was: the shipped
+    # networks' names, made before it, still match (test_shipped.py).
+
+
 def test_a_preset_of_another_shape_is_another_model(monkeypatch):
     before = train_mod.run_hash(_cfg(), "d")
     tiny = train_mod.PRESETS["tiny"]
