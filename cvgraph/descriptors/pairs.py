@@ -12,19 +12,25 @@ from ..data.dataset import Dataset, Drive, read_images
 @dataclass(frozen=True, eq=False)
 class Pairs:
     """``ground (N, H, W, 3)`` and ``aerial (N, h, w, 3)`` uint8, the aerial
-    geotags ``xy (N, 2)`` and the pose positions ``pose_xy (N, 2)``."""
+    geotags ``xy (N, 2)``, the pose positions ``pose_xy (N, 2)`` and, where
+    known, the aerial cameras' headings ``yaw (N,)`` in radians."""
 
     ground: np.ndarray
     aerial: np.ndarray
     xy: np.ndarray
     pose_xy: np.ndarray
+    yaw: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.ground)
 
     def take(self, idx: np.ndarray) -> Pairs:
         return Pairs(
-            self.ground[idx], self.aerial[idx], self.xy[idx], self.pose_xy[idx]
+            self.ground[idx],
+            self.aerial[idx],
+            self.xy[idx],
+            self.pose_xy[idx],
+            None if self.yaw is None else self.yaw[idx],
         )
 
 
@@ -46,17 +52,23 @@ def load_pairs(ds: Dataset, seq: Drive, ground: str, aerial: str) -> Pairs:
     amap = ds.aerial(aerial)
     rows = amap.positions(seq.aerial_id)
     return Pairs(
-        read_ground(seq, ground), read_aerial(ds, aerial, rows), amap.xy[rows], seq.xy
+        read_ground(seq, ground),
+        read_aerial(ds, aerial, rows),
+        amap.xy[rows],
+        seq.xy,
+        amap.yaw[rows],
     )
 
 
 def concat_pairs(parts: list[Pairs]) -> Pairs:
     """One ``Pairs`` of all of ``parts``, in order."""
+    yaws = [p.yaw for p in parts]
     return Pairs(
         *(
             np.concatenate([getattr(p, f) for p in parts])
             for f in ("ground", "aerial", "xy", "pose_xy")
-        )
+        ),
+        None if any(y is None for y in yaws) else np.concatenate(yaws),
     )
 
 

@@ -123,16 +123,28 @@ def _photometric(x: torch.Tensor, gen: torch.Generator, amount: float) -> torch.
 
 class NearbyAerial:
     """For each pair, the pairs whose aerial geotag lies within ``radius`` of
-    its pose (its own always among them): neighbour-aware positives, so that
-    the network is taught places, not images."""
+    its pose and whose camera faces within ``SAME_HEADING_DEG`` of its own
+    (its own pair always among them): neighbour-aware positives, so that the
+    network is taught places, not images. The heading matters because an
+    oblique aerial camera (and the ground one) looks along the drive: a pose
+    a metre away facing the other way sees another place."""
 
     def __init__(self, pairs: Pairs, radius: float):
         from scipy.spatial import cKDTree
 
         if radius < 0:
             raise CvgraphError(f"train.positive_radius: {radius} m is negative")
+        if pairs.yaw is None:
+            raise CvgraphError(
+                "train.positive_radius: the training pairs carry no aerial headings"
+            )
         lists = cKDTree(pairs.xy).query_ball_point(pairs.pose_xy, radius)
-        lists = [sorted(set(js) | {i}) for i, js in enumerate(lists)]
+        yaw, turn = pairs.yaw, np.deg2rad(SAME_HEADING_DEG)
+        lists = [np.asarray(js, dtype=np.int64) for js in lists]
+        lists = [
+            sorted({i, *js[_angle(yaw[js] - yaw[i]) <= turn].tolist()})
+            for i, js in enumerate(lists)
+        ]
         self.count = np.array([len(js) for js in lists])
         self.start = np.concatenate([[0], np.cumsum(self.count)[:-1]])
         self.flat = np.concatenate(lists).astype(np.int64)
@@ -142,6 +154,14 @@ class NearbyAerial:
         u = torch.rand(len(idx), generator=gen, dtype=torch.float64).numpy()
         pick = np.minimum((u * self.count[idx]).astype(np.int64), self.count[idx] - 1)
         return self.flat[self.start[idx] + pick]
+
+
+SAME_HEADING_DEG = 30.0
+
+
+def _angle(d: np.ndarray) -> np.ndarray:
+    """``|d|`` wrapped to [0, π], elementwise."""
+    return np.abs((d + np.pi) % (2 * np.pi) - np.pi)
 
 
 def _kmeans_init(model: CVMNet, pairs: Pairs, seed: int) -> None:
@@ -169,6 +189,8 @@ def run_hash(cfg, data_key: str) -> str:
     settings.pop("shipped")
     if settings["positive_radius"] == 0:  # off: the keys of models made before it
         settings.pop("positive_radius")
+    else:
+        settings["positive_heading_deg"] = SAME_HEADING_DEG
     shape = PRESETS[cfg.preset].as_dict() if cfg.preset in PRESETS else None
     blob = json.dumps(
         {"train": settings, "network": shape, "data": data_key}, sort_keys=True

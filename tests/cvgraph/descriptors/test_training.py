@@ -115,23 +115,26 @@ def test_the_time_budget_is_not_part_of_a_models_identity():
 
 
 def test_neighbour_positives_are_drawn_among_the_aerial_images_near_a_pose():
-    # Geotags at 0, 6 and 30 m on one street; the poses beside them, 1 m off.
-    xy = np.array([[0.0, 0.0], [6.0, 0.0], [30.0, 0.0]])
-    blank = np.zeros((3, 1, 1, 3), np.uint8)
-    near = train_mod.NearbyAerial(
-        Pairs(blank, blank, xy, xy + np.array([1.0, 0.0])), 8.0
-    )
-    # Pose 0 at 1 m sees geotags 0 and 6; pose 1 at 7 m the same two; pose 2
-    # at 31 m only its own.
-    assert near.count.tolist() == [2, 2, 1]
+    # Geotags at 0, 6, 30 and 3 m on one street, the poses beside them 1 m
+    # off; the fourth camera faces the other way, and one turned 20° counts.
+    xy = np.array([[0.0, 0.0], [6.0, 0.0], [30.0, 0.0], [3.0, 0.0]])
+    yaw = np.array([0.1, 0.1 + np.deg2rad(20), 0.1, 0.1 + np.pi])
+    blank = np.zeros((4, 1, 1, 3), np.uint8)
+    pairs = Pairs(blank, blank, xy, xy + np.array([1.0, 0.0]), yaw)
+    near = train_mod.NearbyAerial(pairs, 8.0)
+    # Pose 0 at 1 m sees geotags 0, 6 (and 3, facing away); pose 1 at 7 m the
+    # same; pose 2 at 31 m only its own; pose 3 at 4 m only its own heading.
+    assert near.count.tolist() == [2, 2, 1, 1]
     gen = torch.Generator().manual_seed(0)
-    drawn = np.stack([near.draw(np.array([0, 1, 2]), gen) for _ in range(4000)])
+    drawn = np.stack([near.draw(np.arange(4), gen) for _ in range(4000)])
     assert set(drawn[:, 0]) == {0, 1} and set(drawn[:, 1]) == {0, 1}
-    assert (drawn[:, 2] == 2).all()
+    assert (drawn[:, 2] == 2).all() and (drawn[:, 3] == 3).all()
     # Uniform among the two: 2000 ± 4σ (σ = √(4000/4) ≈ 32).
     assert abs((drawn[:, 0] == 1).sum() - 2000) < 130
     with pytest.raises(CvgraphError, match="positive_radius"):
-        train_mod.NearbyAerial(Pairs(blank, blank, xy, xy), -1.0)
+        train_mod.NearbyAerial(pairs, -1.0)
+    with pytest.raises(CvgraphError, match="headings"):
+        train_mod.NearbyAerial(Pairs(blank, blank, xy, xy), 8.0)
 
 
 def test_neighbour_positives_are_part_of_a_models_identity_only_when_on():
@@ -165,6 +168,8 @@ def test_training_on_a_tiny_city_beats_chance(tmp_path):
     root = ensure_synthcity(cfg, [360], [(50.0, -90.0)], tmp_path)
     ds = load_dataset(root)
     pairs = training_pairs(ds, "pano", "alt50_pitch-90")
+    assert pairs.yaw.shape == (len(pairs),)  # the headings neighbour positives need
+    assert pairs.take(np.arange(3)).yaw.shape == (3,)
     meta = train(
         pairs,
         None,
