@@ -127,7 +127,7 @@ class TrainConfig:
     weight_decay: float = 1e-4
     alpha: float = 10.0  # soft-margin triplet weight
     negative_radius: float = 10.0  # m: closer pairs are the same place, not negatives
-    positive_radius: float = 0.0  # m: > 0, positives are any aerial image this near
+    positive_radius: float = 0.0  # m: > 0, positives are aerial images this near
     hard_fraction: float | None = None  # keep only the hardest share of the terms
     kmeans_init: bool = True  # NetVLAD centroids from k-means on backbone features
     augment: bool = True
