@@ -33,3 +33,8 @@ def latlon_to_local(
         "utm_zone": f"{zone}{letter}",
     }
     return np.c_[x - ox, y - oy], origin
+
+
+def turn_between(a, b):
+    """``|a − b|`` of two headings in radians, wrapped to [0, π] (elementwise)."""
+    return np.abs((np.asarray(a) - b + np.pi) % (2 * np.pi) - np.pi)

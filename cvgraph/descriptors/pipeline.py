@@ -120,13 +120,15 @@ def _train_model(resolved: Resolved, ds: Dataset, train_cfg, out: Path, progress
     keep = np.arange(len(pairs) - n_val)
     val = pairs.take(np.arange(len(pairs) - n_val, len(pairs))) if n_val > 1 else None
     pairs = pairs.take(keep)
+    if train_cfg.positive_radius and train_cfg.other_cities:
+        # Refused before those cities are made: their geotags share this
+        # city's coordinates, so places in two cities would pass for one.
+        raise CvgraphError(
+            "train.positive_radius: not with train.other_cities, whose "
+            "geotags are in frames of their own"
+        )
     others = other_city_pairs(resolved, ds, train_cfg)
     if others:
-        if train_cfg.positive_radius:  # their geotags share this city's frame
-            raise CvgraphError(
-                "train.positive_radius: not with train.other_cities, whose "
-                "geotags are in frames of their own"
-            )
         pairs = concat_pairs([pairs, *others])
     pano = ds.ground_variants[resolved.ground_variant].get("fov_deg", 0) >= 360
     pitch = ds.aerial_variants[resolved.aerial_variant].get("pitch_deg", -90)

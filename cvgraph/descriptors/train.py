@@ -16,6 +16,7 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
+from ..data.geo import turn_between
 from ..errors import CvgraphError
 from ..io import atomic_file, write_json
 from .loss import soft_margin_triplet
@@ -121,6 +122,9 @@ def _photometric(x: torch.Tensor, gen: torch.Generator, amount: float) -> torch.
     return x * gain + offset
 
 
+SAME_HEADING_DEG = 30.0  # positives' cameras face within this of the pair's own
+
+
 class NearbyAerial:
     """For each pair, the pairs whose aerial geotag lies within ``radius`` of
     its pose and whose camera faces within ``SAME_HEADING_DEG`` of its own
@@ -138,13 +142,13 @@ class NearbyAerial:
             raise CvgraphError(
                 "train.positive_radius: the training pairs carry no aerial headings"
             )
-        lists = cKDTree(pairs.xy).query_ball_point(pairs.pose_xy, radius)
-        yaw, turn = pairs.yaw, np.deg2rad(SAME_HEADING_DEG)
-        lists = [np.asarray(js, dtype=np.int64) for js in lists]
-        lists = [
-            sorted({i, *js[_angle(yaw[js] - yaw[i]) <= turn].tolist()})
-            for i, js in enumerate(lists)
-        ]
+        near = cKDTree(pairs.xy).query_ball_point(pairs.pose_xy, radius)
+        turn = np.deg2rad(SAME_HEADING_DEG)
+        lists = []
+        for i, js in enumerate(near):
+            js = np.asarray(js, dtype=np.int64)
+            alike = js[turn_between(pairs.yaw[js], pairs.yaw[i]) <= turn]
+            lists.append(np.union1d(alike, [i]))
         self.count = np.array([len(js) for js in lists])
         self.start = np.concatenate([[0], np.cumsum(self.count)[:-1]])
         self.flat = np.concatenate(lists).astype(np.int64)
@@ -154,14 +158,6 @@ class NearbyAerial:
         u = torch.rand(len(idx), generator=gen, dtype=torch.float64).numpy()
         pick = np.minimum((u * self.count[idx]).astype(np.int64), self.count[idx] - 1)
         return self.flat[self.start[idx] + pick]
-
-
-SAME_HEADING_DEG = 30.0
-
-
-def _angle(d: np.ndarray) -> np.ndarray:
-    """``|d|`` wrapped to [0, π], elementwise."""
-    return np.abs((d + np.pi) % (2 * np.pi) - np.pi)
 
 
 def _kmeans_init(model: CVMNet, pairs: Pairs, seed: int) -> None:

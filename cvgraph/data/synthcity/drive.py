@@ -11,6 +11,7 @@ from scipy.ndimage import uniform_filter1d
 from scipy.spatial import cKDTree
 
 from ...errors import CvgraphError
+from ..geo import turn_between
 from .streets import StreetGraph
 
 
@@ -50,10 +51,6 @@ A_LAT, A_LON = 2.5, 1.5  # m/s²
 V_MIN, V_MAX = 2.0, 12.0  # m/s
 
 
-def _turn(a: float, b: float) -> float:
-    return abs((a - b + np.pi) % (2 * np.pi) - np.pi)
-
-
 def _drivable(g: StreetGraph, node: int, heading, banned) -> list[tuple[int, int]]:
     """``(neighbour, edge)`` pairs a car arriving at ``node`` with ``heading``
     (None: standing) can take: not banned, the turn no sharper than MAX_TURN."""
@@ -61,7 +58,7 @@ def _drivable(g: StreetGraph, node: int, heading, banned) -> list[tuple[int, int
         (n, e)
         for n, e in g.neighbours(node)
         if e not in banned
-        and (heading is None or _turn(g.heading(e, node), heading) <= MAX_TURN)
+        and (heading is None or turn_between(g.heading(e, node), heading) <= MAX_TURN)
     ]
 
 
@@ -90,7 +87,7 @@ def _walk(
         fresh = [o for o in options if o[1] not in used and o[0] != prev]
         pool = fresh or [o for o in options if o[0] != prev] or options
         if heading is not None:
-            turns = [_turn(g.heading(e, node), heading) for _, e in pool]
+            turns = [turn_between(g.heading(e, node), heading) for _, e in pool]
             best = int(np.argmin(turns))
             if turns[best] < np.radians(35) and rng.random() < 0.5:
                 pool = [pool[best]]

@@ -137,7 +137,7 @@ def test_neighbour_positives_are_drawn_among_the_aerial_images_near_a_pose():
         train_mod.NearbyAerial(Pairs(blank, blank, xy, xy), 8.0)
 
 
-def test_neighbour_positives_are_part_of_a_models_identity_only_when_on():
+def test_neighbour_positives_when_on_are_part_of_a_models_identity():
     assert train_mod.run_hash(_cfg(positive_radius=15.0), "d") != train_mod.run_hash(
         _cfg(), "d"
     )
