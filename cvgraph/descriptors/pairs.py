@@ -60,6 +60,17 @@ def load_pairs(ds: Dataset, seq: Drive, ground: str, aerial: str) -> Pairs:
     )
 
 
+def shifted(pairs: Pairs, offset: np.ndarray) -> Pairs:
+    """``pairs`` with its geotags and poses moved by ``offset (2,)`` metres."""
+    return Pairs(
+        pairs.ground,
+        pairs.aerial,
+        pairs.xy + offset,
+        pairs.pose_xy + offset,
+        pairs.yaw,
+    )
+
+
 def concat_pairs(parts: list[Pairs]) -> Pairs:
     """One ``Pairs`` of all of ``parts``, in order."""
     yaws = [p.yaw for p in parts]

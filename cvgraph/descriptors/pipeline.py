@@ -31,6 +31,7 @@ from .store import (
 
 logger = logging.getLogger("cvgraph")
 OTHER_CITY_SEEDS = 1_000_000  # other cities' seeds start here, far from any city's
+CITY_GAP_M = 1000.0  # m between cities trained on together, each beside the last
 
 
 def dataset_key(resolved: Resolved) -> str:
@@ -120,13 +121,6 @@ def _train_model(resolved: Resolved, ds: Dataset, train_cfg, out: Path, progress
     keep = np.arange(len(pairs) - n_val)
     val = pairs.take(np.arange(len(pairs) - n_val, len(pairs))) if n_val > 1 else None
     pairs = pairs.take(keep)
-    if train_cfg.positive_radius and train_cfg.other_cities:
-        # Refused before those cities are made: their geotags share this
-        # city's coordinates, so places in two cities would pass for one.
-        raise CvgraphError(
-            "train.positive_radius: not with train.other_cities, whose "
-            "geotags are in frames of their own"
-        )
     others = other_city_pairs(resolved, ds, train_cfg)
     if others:
         pairs = concat_pairs([pairs, *others])
@@ -152,7 +146,7 @@ def other_city_pairs(resolved: Resolved, ds: Dataset, train_cfg) -> list:
     from ..config import SynthCityConfig
     from ..data.dataset import load_dataset
     from ..data.synthcity.make import GENERATOR, ensure_synthcity
-    from .pairs import load_pairs
+    from .pairs import load_pairs, shifted
 
     if train_cfg.other_cities == 0:
         return []
@@ -166,6 +160,7 @@ def other_city_pairs(resolved: Resolved, ds: Dataset, train_cfg) -> list:
     ground = ds.ground_variants[resolved.ground_variant]
     aerial = ds.aerial_variants[resolved.aerial_variant]
     out = []
+    east = ds.aerial(resolved.aerial_variant).xy[:, 0].max()
     for i in range(train_cfg.other_cities):
         cfg = replace(
             base,
@@ -180,9 +175,18 @@ def other_city_pairs(resolved: Resolved, ds: Dataset, train_cfg) -> list:
         )
         other = load_dataset(root)
         seqs = [other.drive] + ([other.extra] if other.extra is not None else [])
+        # Each city placed east of the last, so that neither the same-place
+        # rule nor the neighbour positives join places of two cities that
+        # share coordinates (and near enough for float32 distances).
+        ox = other.aerial(resolved.aerial_variant).xy[:, 0]
+        shift = np.array([east + CITY_GAP_M - ox.min(), 0.0])
+        east = ox.max() + shift[0]
         out.extend(
-            load_pairs(other, seq, resolved.ground_variant, resolved.aerial_variant)
-            for seq in seqs
+            shifted(
+                load_pairs(other, s, resolved.ground_variant, resolved.aerial_variant),
+                shift,
+            )
+            for s in seqs
         )
     return out
 

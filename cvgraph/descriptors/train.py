@@ -187,6 +187,8 @@ def run_hash(cfg, data_key: str) -> str:
         settings.pop("positive_radius")
     else:
         settings["positive_heading_deg"] = SAME_HEADING_DEG
+    if settings["other_cities"]:  # since stop 49 each city in a frame apart
+        settings["cities_apart"] = True
     shape = PRESETS[cfg.preset].as_dict() if cfg.preset in PRESETS else None
     blob = json.dumps(
         {"train": settings, "network": shape, "data": data_key}, sort_keys=True

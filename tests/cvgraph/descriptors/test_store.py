@@ -148,9 +148,16 @@ def test_other_cities_add_every_pose_of_cities_with_their_own_seeds(
     # Each city: its whole drive, then its extra poses.
     assert [len(p) for p in parts] == [TINY_CITY.drive_poses, 30] * 2
     assert parts[0].ground.shape[1:] == (16, 32, 3)
-    own = {tuple(p) for p in ds.drive.xy.round(3)}
-    assert not own & {tuple(p) for p in parts[0].pose_xy.round(3)}
-    assert not np.array_equal(parts[0].pose_xy, parts[2].pose_xy)
+    assert not np.array_equal(parts[0].aerial, parts[2].aerial)
+    # Each city lies east of the last, at least a kilometre away, so that no
+    # place of one passes for a place of another.
+    east = ds.aerial("alt50_pitch-50").xy[:, 0].max()
+    for drive, extra in (parts[0:2], parts[2:4]):
+        xs = np.concatenate([drive.xy[:, 0], extra.xy[:, 0]])
+        assert xs.min() >= east + 1000.0 - 1e-6
+        east = xs.max()
+    for p in parts:
+        assert np.linalg.norm(p.xy - p.pose_xy, axis=1).max() < 50.0
     # Deterministic: the same cities again.
     again = other_city_pairs(resolved, ds, cfg)
     np.testing.assert_array_equal(again[2].aerial, parts[2].aerial)
