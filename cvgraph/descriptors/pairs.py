@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -62,13 +62,7 @@ def load_pairs(ds: Dataset, seq: Drive, ground: str, aerial: str) -> Pairs:
 
 def shifted(pairs: Pairs, offset: np.ndarray) -> Pairs:
     """``pairs`` with its geotags and poses moved by ``offset (2,)`` metres."""
-    return Pairs(
-        pairs.ground,
-        pairs.aerial,
-        pairs.xy + offset,
-        pairs.pose_xy + offset,
-        pairs.yaw,
-    )
+    return replace(pairs, xy=pairs.xy + offset, pose_xy=pairs.pose_xy + offset)
 
 
 def concat_pairs(parts: list[Pairs]) -> Pairs:
