@@ -128,12 +128,12 @@ class TrainConfig:
     alpha: float = 10.0  # soft-margin triplet weight
     negative_radius: float = 10.0  # m: closer pairs are the same place, not negatives
     positive_radius: float = 0.0  # m: > 0, positives are aerial images this near
+    positive_weight: str = "uniform"  # uniform | linear (∝ 1 - distance / radius)
     hard_fraction: float | None = None  # keep only the hardest share of the terms
     kmeans_init: bool = True  # NetVLAD centroids from k-means on backbone features
     augment: bool = True
     photometric_jitter: float = 0.0  # per-image gain/offset change (see train)
-    # More synthcity cities (own seeds) whose every pose is trained on too:
-    # places far from any street of the evaluated city (synthcity data only).
+    # More synthcity cities (own seeds, every pose trained on; synthcity only)
     other_cities: int = 0
     other_city_extra_poses: int = 1454  # with its 2546-pose drive: 4000 pairs
     val_poses: int = 300  # training-only poses held out for validation recall

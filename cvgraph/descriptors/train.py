@@ -123,6 +123,7 @@ def _photometric(x: torch.Tensor, gen: torch.Generator, amount: float) -> torch.
 
 
 SAME_HEADING_DEG = 30.0  # positives' cameras face within this of the pair's own
+POSITIVE_WEIGHTS = ("uniform", "linear")
 
 
 class NearbyAerial:
@@ -133,11 +134,16 @@ class NearbyAerial:
     oblique aerial camera (and the ground one) looks along the drive: a pose
     a metre away facing the other way sees another place."""
 
-    def __init__(self, pairs: Pairs, radius: float):
+    def __init__(self, pairs: Pairs, radius: float, weight: str = "uniform"):
         from scipy.spatial import cKDTree
 
         if radius < 0:
             raise CvgraphError(f"train.positive_radius: {radius} m is negative")
+        if weight not in POSITIVE_WEIGHTS:
+            raise CvgraphError(
+                f"train.positive_weight: unknown '{weight}' (one of "
+                f"{', '.join(POSITIVE_WEIGHTS)})"
+            )
         if pairs.yaw is None:
             raise CvgraphError(
                 "train.positive_radius: the training pairs carry no aerial headings"
@@ -152,11 +158,28 @@ class NearbyAerial:
         self.count = np.array([len(js) for js in lists])
         self.start = np.concatenate([[0], np.cumsum(self.count)[:-1]])
         self.flat = np.concatenate(lists).astype(np.int64)
+        self.edges = None  # uniform: every neighbour alike
+        if weight == "linear":
+            owner = np.repeat(np.arange(len(lists)), self.count)
+            d = np.linalg.norm(pairs.xy[self.flat] - pairs.pose_xy[owner], axis=1)
+            # The own pair keeps a weight even when its geotag is off the pose.
+            w = np.where(self.flat == owner, 1.0, np.clip(1 - d / radius, 0, 1))
+            cum = np.cumsum(w)
+            seg_end = cum[self.start + self.count - 1]
+            seg_start = np.concatenate([[0.0], seg_end[:-1]])
+            # Each pair's share of [0, 1), shifted by its owner's index, so
+            # one sorted array serves every owner's draw.
+            self.edges = owner + (cum - seg_start[owner]) / (seg_end - seg_start)[owner]
 
     def draw(self, idx: np.ndarray, gen: torch.Generator) -> np.ndarray:
-        """One pair near each of ``idx``, uniformly among its neighbours."""
+        """One pair near each of ``idx``: uniformly among its neighbours, or
+        with weight ``1 - d / radius`` for a neighbour ``d`` away (linear)."""
         u = torch.rand(len(idx), generator=gen, dtype=torch.float64).numpy()
-        pick = np.minimum((u * self.count[idx]).astype(np.int64), self.count[idx] - 1)
+        if self.edges is None:
+            pick = (u * self.count[idx]).astype(np.int64)
+        else:
+            pick = np.searchsorted(self.edges, idx + u, side="right") - self.start[idx]
+        pick = np.clip(pick, 0, self.count[idx] - 1)
         return self.flat[self.start[idx] + pick]
 
 
@@ -185,7 +208,9 @@ def run_hash(cfg, data_key: str) -> str:
     settings.pop("shipped")
     if settings["positive_radius"] == 0:  # off: the keys of models made before it
         settings.pop("positive_radius")
-    else:
+    if settings["positive_weight"] == "uniform":  # the keys of models made before it
+        settings.pop("positive_weight")
+    if settings.get("positive_radius"):
         settings["positive_heading_deg"] = SAME_HEADING_DEG
     if settings["other_cities"]:  # since stop 49 each city in a frame apart
         settings["cities_apart"] = True
@@ -246,7 +271,14 @@ def train(
     elif cfg.kmeans_init:
         _kmeans_init(model, pairs, cfg.seed)
     xy = torch.from_numpy(pairs.xy).float()
-    near = NearbyAerial(pairs, cfg.positive_radius) if cfg.positive_radius else None
+    near = None
+    if cfg.positive_weight != "uniform" and not cfg.positive_radius:
+        raise CvgraphError(
+            f"train.positive_weight: '{cfg.positive_weight}' weighs neighbour "
+            "positives, which train.positive_radius = 0 turns off"
+        )
+    if cfg.positive_radius:
+        near = NearbyAerial(pairs, cfg.positive_radius, cfg.positive_weight)
     g_all, a_all = pairs.ground, pairs.aerial
     this_call = 0.0  # the budget is per call: a resumed run gets it afresh
     for epoch in range(start_epoch, cfg.epochs):

@@ -137,9 +137,34 @@ def test_neighbour_positives_are_drawn_among_the_aerial_images_near_a_pose():
         train_mod.NearbyAerial(Pairs(blank, blank, xy, xy), 8.0)
 
 
+def test_linear_weights_draw_a_neighbour_by_one_minus_its_distance_over_the_radius():
+    # The case above: pose 0 (at 1 m) has its own geotag (weight 1) and geotag
+    # 1, 5 m off: 1 - 5/8 = 0.375, drawn 0.375 / 1.375 = 0.273 of the time;
+    # pose 1 (at 7 m) has geotag 0, 7 m off: 0.125 / 1.125 = 0.111.
+    xy = np.array([[0.0, 0.0], [6.0, 0.0], [30.0, 0.0], [3.0, 0.0]])
+    yaw = np.array([0.1, 0.1 + np.deg2rad(20), 0.1, 0.1 + np.pi])
+    blank = np.zeros((4, 1, 1, 3), np.uint8)
+    pairs = Pairs(blank, blank, xy, xy + np.array([1.0, 0.0]), yaw)
+    near = train_mod.NearbyAerial(pairs, 8.0, "linear")
+    gen = torch.Generator().manual_seed(0)
+    drawn = np.stack([near.draw(np.arange(4), gen) for _ in range(4000)])
+    assert set(drawn[:, 0]) == {0, 1} and set(drawn[:, 1]) == {0, 1}
+    assert (drawn[:, 2] == 2).all() and (drawn[:, 3] == 3).all()
+    # 4000 draws, ± 4σ: σ = √(4000 · 0.273 · 0.727) ≈ 28 and √(4000 · 0.111 ·
+    # 0.889) ≈ 20.
+    assert abs((drawn[:, 0] == 1).sum() - 4000 * 0.375 / 1.375) < 113
+    assert abs((drawn[:, 1] == 0).sum() - 4000 * 0.125 / 1.125) < 80
+    with pytest.raises(CvgraphError, match="positive_weight"):
+        train_mod.NearbyAerial(pairs, 8.0, "gaussian")
+
+
 def test_neighbour_positives_when_on_are_part_of_a_models_identity():
     assert train_mod.run_hash(_cfg(positive_radius=15.0), "d") != train_mod.run_hash(
         _cfg(), "d"
+    )
+    linear = _cfg(positive_radius=15.0, positive_weight="linear")
+    assert train_mod.run_hash(linear, "d") != train_mod.run_hash(
+        _cfg(positive_radius=15.0), "d"
     )
     # Off, it leaves every earlier model's identity as it was: the shipped
     # networks' names, made before it, still match (test_shipped.py).
