@@ -119,8 +119,7 @@ class TrainConfig:
 
     preset: str = "cpu"  # cpu | paper | tiny
     epochs: int = 12
-    # Per call; when it runs out before the last epoch the command fails (and
-    # resumes from its checkpoint next time): the epochs decide the model.
+    # Per call: run out before the last epoch, the command fails (and resumes)
     time_budget_s: float | None = 3600.0
     batch_size: int = 32
     lr: float = 1e-3  # peak of the one-cycle schedule
@@ -130,6 +129,7 @@ class TrainConfig:
     positive_radius: float = 0.0  # m: > 0, positives are aerial images this near
     positive_weight: str = "uniform"  # uniform | linear (∝ 1 - distance / radius)
     hard_fraction: float | None = None  # keep only the hardest share of the terms
+    street_negatives: float = 0.0  # share of a batch: pairs 10-60 m past the positives
     kmeans_init: bool = True  # NetVLAD centroids from k-means on backbone features
     augment: bool = True
     photometric_jitter: float = 0.0  # per-image gain/offset change (see train)

@@ -16,9 +16,9 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from ..data.geo import turn_between
 from ..errors import CvgraphError
 from ..io import atomic_file, write_json
+from .batches import SAME_HEADING_DEG, BatchDraw
 from .loss import soft_margin_triplet
 from .model import PRESETS, CVMNet
 from .pairs import Pairs
@@ -122,67 +122,6 @@ def _photometric(x: torch.Tensor, gen: torch.Generator, amount: float) -> torch.
     return x * gain + offset
 
 
-SAME_HEADING_DEG = 30.0  # positives' cameras face within this of the pair's own
-POSITIVE_WEIGHTS = ("uniform", "linear")
-
-
-class NearbyAerial:
-    """For each pair, the pairs whose aerial geotag lies within ``radius`` of
-    its pose and whose camera faces within ``SAME_HEADING_DEG`` of its own
-    (its own pair always among them): neighbour-aware positives, so that the
-    network is taught places, not images. The heading matters because an
-    oblique aerial camera (and the ground one) looks along the drive: a pose
-    a metre away facing the other way sees another place."""
-
-    def __init__(self, pairs: Pairs, radius: float, weight: str = "uniform"):
-        from scipy.spatial import cKDTree
-
-        if radius < 0:
-            raise CvgraphError(f"train.positive_radius: {radius} m is negative")
-        if weight not in POSITIVE_WEIGHTS:
-            raise CvgraphError(
-                f"train.positive_weight: unknown '{weight}' (one of "
-                f"{', '.join(POSITIVE_WEIGHTS)})"
-            )
-        if pairs.yaw is None:
-            raise CvgraphError(
-                "train.positive_radius: the training pairs carry no aerial headings"
-            )
-        near = cKDTree(pairs.xy).query_ball_point(pairs.pose_xy, radius)
-        turn = np.deg2rad(SAME_HEADING_DEG)
-        lists = []
-        for i, js in enumerate(near):
-            js = np.asarray(js, dtype=np.int64)
-            alike = js[turn_between(pairs.yaw[js], pairs.yaw[i]) <= turn]
-            lists.append(np.union1d(alike, [i]))
-        self.count = np.array([len(js) for js in lists])
-        self.start = np.concatenate([[0], np.cumsum(self.count)[:-1]])
-        self.flat = np.concatenate(lists).astype(np.int64)
-        self.edges = None  # uniform: every neighbour alike
-        if weight == "linear":
-            owner = np.repeat(np.arange(len(lists)), self.count)
-            d = np.linalg.norm(pairs.xy[self.flat] - pairs.pose_xy[owner], axis=1)
-            # The own pair keeps a weight even when its geotag is off the pose.
-            w = np.where(self.flat == owner, 1.0, np.clip(1 - d / radius, 0, 1))
-            cum = np.cumsum(w)
-            seg_end = cum[self.start + self.count - 1]
-            seg_start = np.concatenate([[0.0], seg_end[:-1]])
-            # Each pair's share of [0, 1), shifted by its owner's index, so
-            # one sorted array serves every owner's draw.
-            self.edges = owner + (cum - seg_start[owner]) / (seg_end - seg_start)[owner]
-
-    def draw(self, idx: np.ndarray, gen: torch.Generator) -> np.ndarray:
-        """One pair near each of ``idx``: uniformly among its neighbours, or
-        with weight ``1 - d / radius`` for a neighbour ``d`` away (linear)."""
-        u = torch.rand(len(idx), generator=gen, dtype=torch.float64).numpy()
-        if self.edges is None:
-            pick = (u * self.count[idx]).astype(np.int64)
-        else:
-            pick = np.searchsorted(self.edges, idx + u, side="right") - self.start[idx]
-        pick = np.clip(pick, 0, self.count[idx] - 1)
-        return self.flat[self.start[idx] + pick]
-
-
 def _kmeans_init(model: CVMNet, pairs: Pairs, seed: int) -> None:
     rng = np.random.default_rng(seed)
     pick = rng.choice(len(pairs), size=min(256, len(pairs)), replace=False)
@@ -208,8 +147,9 @@ def run_hash(cfg, data_key: str) -> str:
     settings.pop("shipped")
     if settings["positive_radius"] == 0:  # off: the keys of models made before it
         settings.pop("positive_radius")
-    if settings["positive_weight"] == "uniform":  # the keys of models made before it
-        settings.pop("positive_weight")
+    for key, off in (("positive_weight", "uniform"), ("street_negatives", 0.0)):
+        if settings[key] == off:  # the keys of models made before it
+            settings.pop(key)
     if settings.get("positive_radius"):
         settings["positive_heading_deg"] = SAME_HEADING_DEG
     if settings["other_cities"]:  # since stop 49 each city in a frame apart
@@ -270,15 +210,7 @@ def train(
         logger.warning("train: resuming at epoch %d from %s", start_epoch + 1, ckpt)
     elif cfg.kmeans_init:
         _kmeans_init(model, pairs, cfg.seed)
-    xy = torch.from_numpy(pairs.xy).float()
-    near = None
-    if cfg.positive_weight != "uniform" and not cfg.positive_radius:
-        raise CvgraphError(
-            f"train.positive_weight: '{cfg.positive_weight}' weighs neighbour "
-            "positives, which train.positive_radius = 0 turns off"
-        )
-    if cfg.positive_radius:
-        near = NearbyAerial(pairs, cfg.positive_radius, cfg.positive_weight)
+    draw = BatchDraw(pairs, cfg)
     g_all, a_all = pairs.ground, pairs.aerial
     this_call = 0.0  # the budget is per call: a resumed run gets it afresh
     for epoch in range(start_epoch, cfg.epochs):
@@ -294,13 +226,12 @@ def train(
         )
         for s in bar:
             idx = order[s * cfg.batch_size : (s + 1) * cfg.batch_size]
-            aidx = idx if near is None else near.draw(idx, gen)
+            idx, aidx, same = draw(idx, gen)
             g, a = to_tensor(g_all[idx]), to_tensor(a_all[aidx])
             if cfg.augment:
                 g, a = _augment(
                     g, a, gen, panorama and top_down, cfg.photometric_jitter
                 )
-            same = torch.cdist(xy[aidx], xy[aidx]) < cfg.negative_radius
             dg, da = model(g, a)
             loss = soft_margin_triplet(dg, da, cfg.alpha, same, cfg.hard_fraction)
             opt.zero_grad(set_to_none=True)

@@ -10,6 +10,7 @@ from cvgraph.config import TrainConfig
 from cvgraph.data import load_dataset
 from cvgraph.data.synthcity.make import ensure_synthcity
 from cvgraph.descriptors import train as train_mod
+from cvgraph.descriptors.batches import BatchDraw, NearbyAerial
 from cvgraph.descriptors.pairs import Pairs, load_pairs, training_pairs
 from cvgraph.descriptors.recall import ranks_of_true_pairs, recall_at
 from cvgraph.descriptors.train import embed, load_model, train
@@ -121,7 +122,7 @@ def test_neighbour_positives_are_drawn_among_the_aerial_images_near_a_pose():
     yaw = np.array([0.1, 0.1 + np.deg2rad(20), 0.1, 0.1 + np.pi])
     blank = np.zeros((4, 1, 1, 3), np.uint8)
     pairs = Pairs(blank, blank, xy, xy + np.array([1.0, 0.0]), yaw)
-    near = train_mod.NearbyAerial(pairs, 8.0)
+    near = NearbyAerial(pairs, 8.0)
     # Pose 0 at 1 m sees geotags 0, 6 (and 3, facing away); pose 1 at 7 m the
     # same; pose 2 at 31 m only its own; pose 3 at 4 m only its own heading.
     assert near.count.tolist() == [2, 2, 1, 1]
@@ -132,9 +133,9 @@ def test_neighbour_positives_are_drawn_among_the_aerial_images_near_a_pose():
     # Uniform among the two: 2000 ± 4σ (σ = √(4000/4) ≈ 32).
     assert abs((drawn[:, 0] == 1).sum() - 2000) < 130
     with pytest.raises(CvgraphError, match="positive_radius"):
-        train_mod.NearbyAerial(pairs, -1.0)
+        NearbyAerial(pairs, -1.0)
     with pytest.raises(CvgraphError, match="headings"):
-        train_mod.NearbyAerial(Pairs(blank, blank, xy, xy), 8.0)
+        NearbyAerial(Pairs(blank, blank, xy, xy), 8.0)
 
 
 def test_linear_weights_draw_a_neighbour_by_one_minus_its_distance_over_the_radius():
@@ -145,7 +146,7 @@ def test_linear_weights_draw_a_neighbour_by_one_minus_its_distance_over_the_radi
     yaw = np.array([0.1, 0.1 + np.deg2rad(20), 0.1, 0.1 + np.pi])
     blank = np.zeros((4, 1, 1, 3), np.uint8)
     pairs = Pairs(blank, blank, xy, xy + np.array([1.0, 0.0]), yaw)
-    near = train_mod.NearbyAerial(pairs, 8.0, "linear")
+    near = NearbyAerial(pairs, 8.0, "linear")
     gen = torch.Generator().manual_seed(0)
     drawn = np.stack([near.draw(np.arange(4), gen) for _ in range(4000)])
     assert set(drawn[:, 0]) == {0, 1} and set(drawn[:, 1]) == {0, 1}
@@ -155,11 +156,40 @@ def test_linear_weights_draw_a_neighbour_by_one_minus_its_distance_over_the_radi
     assert abs((drawn[:, 0] == 1).sum() - 4000 * 0.375 / 1.375) < 113
     assert abs((drawn[:, 1] == 0).sum() - 4000 * 0.125 / 1.125) < 80
     with pytest.raises(CvgraphError, match="positive_weight"):
-        train_mod.NearbyAerial(pairs, 8.0, "gaussian")
+        NearbyAerial(pairs, 8.0, "gaussian")
+
+
+def test_street_negatives_join_a_batch_from_the_ring_past_the_same_place_rule():
+    # One street, every camera facing along it; the same-place rule's 10 m
+    # and no neighbour positives: the ring runs 20-70 m from a pose.
+    xy = np.array([[0.0, 0], [5, 0], [30, 0], [50, 0], [140, 0], [175, 0], [999, 0]])
+    blank = np.zeros((len(xy), 1, 1, 3), np.uint8)
+    pairs = Pairs(blank, blank, xy, xy.copy(), np.zeros(len(xy)))
+    draw = BatchDraw(pairs, _cfg(batch_size=4, street_negatives=0.25))
+    gen = torch.Generator().manual_seed(0)
+    seen = set()
+    for _ in range(200):
+        idx, aidx, same = draw(np.array([0, 4, 1, 5]), gen)
+        assert idx[:3].tolist() == [0, 4, 1] and (aidx == idx).all()
+        seen.add(int(idx[3]))
+        # Pose 1 lies 5 m from geotag 0: the only off-diagonal same place.
+        off = same & ~torch.eye(4, dtype=torch.bool)
+        assert off.nonzero().tolist() == [[0, 2], [2, 0]]
+    assert seen == {2, 3}  # 30 and 50 m from pose 0; 5 m is too near, 140 too far
+    # A pose with nothing in its ring gets its own pair (the rule masks it).
+    idx, _, same = draw(np.array([6, 4, 1, 5]), gen)
+    assert idx[3] == 6 and same[0, 3] and same[3, 0]
+    with pytest.raises(CvgraphError, match="street_negatives"):
+        BatchDraw(pairs, _cfg(street_negatives=0.8))
+    with pytest.raises(CvgraphError, match="positive_weight"):
+        BatchDraw(pairs, _cfg(positive_weight="linear"))
 
 
 def test_neighbour_positives_when_on_are_part_of_a_models_identity():
     assert train_mod.run_hash(_cfg(positive_radius=15.0), "d") != train_mod.run_hash(
+        _cfg(), "d"
+    )
+    assert train_mod.run_hash(_cfg(street_negatives=0.25), "d") != train_mod.run_hash(
         _cfg(), "d"
     )
     linear = _cfg(positive_radius=15.0, positive_weight="linear")

@@ -1,0 +1,125 @@
+"""A training step's batch: which aerial image is each ground image's
+positive (neighbour positives), which pairs join it as street negatives, and
+which items of the batch are not one another's negatives."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from ..data.geo import turn_between
+from ..errors import CvgraphError
+from .pairs import Pairs
+
+SAME_HEADING_DEG = 30.0  # positives' cameras face within this of the pair's own
+POSITIVE_WEIGHTS = ("uniform", "linear")
+STREET_NEGATIVE_RING_M = (10.0, 50.0)  # past the positives: starts at, is wide
+
+
+class NearbyAerial:
+    """For each pair, the pairs whose aerial geotag lies within ``radius`` of
+    its pose and whose camera faces within ``SAME_HEADING_DEG`` of its own
+    (its own pair always among them): neighbour-aware positives, so that the
+    network is taught places, not images. The heading matters because an
+    oblique aerial camera (and the ground one) looks along the drive: a pose
+    a metre away facing the other way sees another place."""
+
+    def __init__(
+        self, pairs: Pairs, radius: float, weight: str = "uniform", inner: float = 0.0
+    ):
+        """``inner > 0``: only the pairs from ``inner`` to ``radius`` away (a
+        pair with none there gets its own), the street negatives' ring."""
+        from scipy.spatial import cKDTree
+
+        if radius < 0:
+            raise CvgraphError(f"train.positive_radius: {radius} m is negative")
+        if weight not in POSITIVE_WEIGHTS:
+            raise CvgraphError(
+                f"train.positive_weight: unknown '{weight}' (one of "
+                f"{', '.join(POSITIVE_WEIGHTS)})"
+            )
+        if pairs.yaw is None:
+            raise CvgraphError(
+                "train.positive_radius: the training pairs carry no aerial headings"
+            )
+        near = cKDTree(pairs.xy).query_ball_point(pairs.pose_xy, radius)
+        turn = np.deg2rad(SAME_HEADING_DEG)
+        lists = []
+        for i, js in enumerate(near):
+            js = np.asarray(js, dtype=np.int64)
+            alike = js[turn_between(pairs.yaw[js], pairs.yaw[i]) <= turn]
+            if inner > 0:
+                off = np.linalg.norm(pairs.xy[alike] - pairs.pose_xy[i], axis=1)
+                alike = alike[off >= inner]
+            lists.append(
+                np.union1d(alike, [i]) if inner == 0 or not len(alike) else alike
+            )
+        self.count = np.array([len(js) for js in lists])
+        self.start = np.concatenate([[0], np.cumsum(self.count)[:-1]])
+        self.flat = np.concatenate(lists).astype(np.int64)
+        self.edges = None  # uniform: every neighbour alike
+        if weight == "linear":
+            owner = np.repeat(np.arange(len(lists)), self.count)
+            d = np.linalg.norm(pairs.xy[self.flat] - pairs.pose_xy[owner], axis=1)
+            # The own pair keeps a weight even when its geotag is off the pose.
+            w = np.where(self.flat == owner, 1.0, np.clip(1 - d / radius, 0, 1))
+            cum = np.cumsum(w)
+            seg_end = cum[self.start + self.count - 1]
+            seg_start = np.concatenate([[0.0], seg_end[:-1]])
+            # Each pair's share of [0, 1), shifted by its owner's index, so
+            # one sorted array serves every owner's draw.
+            self.edges = owner + (cum - seg_start[owner]) / (seg_end - seg_start)[owner]
+
+    def draw(self, idx: np.ndarray, gen: torch.Generator) -> np.ndarray:
+        """One pair near each of ``idx``: uniformly among its neighbours, or
+        with weight ``1 - d / radius`` for a neighbour ``d`` away (linear)."""
+        u = torch.rand(len(idx), generator=gen, dtype=torch.float64).numpy()
+        if self.edges is None:
+            pick = (u * self.count[idx]).astype(np.int64)
+        else:
+            pick = np.searchsorted(self.edges, idx + u, side="right") - self.start[idx]
+        pick = np.clip(pick, 0, self.count[idx] - 1)
+        return self.flat[self.start[idx] + pick]
+
+
+class BatchDraw:
+    """A step's ground and aerial indices and its same-place mask: the
+    neighbour positives (``positive_radius``, ``positive_weight``) and the
+    street negatives (``street_negatives``) of a ``TrainConfig``."""
+
+    def __init__(self, pairs: Pairs, cfg):
+        if cfg.positive_weight != "uniform" and not cfg.positive_radius:
+            raise CvgraphError(
+                f"train.positive_weight: '{cfg.positive_weight}' weighs neighbour "
+                "positives, which train.positive_radius = 0 turns off"
+            )
+        if not 0 <= cfg.street_negatives <= 0.5:
+            raise CvgraphError(
+                f"train.street_negatives: {cfg.street_negatives} is not in [0, 0.5]"
+            )
+        self.cfg = cfg
+        self.xy = torch.from_numpy(pairs.xy).float()
+        self.pose_xy = torch.from_numpy(pairs.pose_xy).float()
+        self.near = self.street = None
+        if cfg.positive_radius:
+            self.near = NearbyAerial(pairs, cfg.positive_radius, cfg.positive_weight)
+        self.n_street = round(cfg.street_negatives * cfg.batch_size)
+        if self.n_street:
+            # Past the positives along the same street (a ring around the
+            # pose): the network is taught where one place ends.
+            self.reach = max(cfg.positive_radius, cfg.negative_radius)
+            lo = self.reach + STREET_NEGATIVE_RING_M[0]
+            self.street = NearbyAerial(pairs, lo + STREET_NEGATIVE_RING_M[1], inner=lo)
+
+    def __call__(self, idx: np.ndarray, gen: torch.Generator):
+        aidx = idx if self.near is None else self.near.draw(idx, gen)
+        if self.street is None:
+            same = torch.cdist(self.xy[aidx], self.xy[aidx]) < self.cfg.negative_radius
+            return idx, aidx, same
+        # The last n_street items: street negatives of the first ones, each
+        # with its own aerial image; whatever lies within a positive's reach
+        # of a pose is not its negative.
+        idx, aidx, n = idx.copy(), aidx.copy(), self.n_street
+        idx[-n:] = aidx[-n:] = self.street.draw(idx[:n], gen)
+        same = torch.cdist(self.pose_xy[idx], self.xy[aidx]) < self.reach
+        return idx, aidx, same
