@@ -42,24 +42,23 @@ class NearbyAerial:
             raise CvgraphError(
                 "train.positive_radius: the training pairs carry no aerial headings"
             )
+        n = len(pairs.xy)
         near = cKDTree(pairs.xy).query_ball_point(pairs.pose_xy, radius)
-        turn = np.deg2rad(SAME_HEADING_DEG)
-        lists = []
-        for i, js in enumerate(near):
-            js = np.asarray(js, dtype=np.int64)
-            alike = js[turn_between(pairs.yaw[js], pairs.yaw[i]) <= turn]
-            if inner > 0:
-                off = np.linalg.norm(pairs.xy[alike] - pairs.pose_xy[i], axis=1)
-                alike = alike[off >= inner]
-            lists.append(
-                np.union1d(alike, [i]) if inner == 0 or not len(alike) else alike
-            )
-        self.count = np.array([len(js) for js in lists])
+        owner = np.repeat(np.arange(n), [len(js) for js in near])
+        flat = np.concatenate([np.asarray(js, dtype=np.int64) for js in near])
+        d = np.linalg.norm(pairs.xy[flat] - pairs.pose_xy[owner], axis=1)
+        turn = turn_between(pairs.yaw[flat], pairs.yaw[owner])
+        keep = (turn <= np.deg2rad(SAME_HEADING_DEG)) & (d >= inner)
+        owner, flat = owner[keep], flat[keep]
+        # The own pair is always a positive; in a ring, only where it is empty.
+        own = np.arange(n) if inner == 0 else np.setdiff1d(np.arange(n), owner)
+        # Sorted by owner, then by pair, each once.
+        key = np.unique(np.r_[owner, own] * n + np.r_[flat, own])
+        owner, self.flat = key // n, key % n
+        self.count = np.bincount(owner, minlength=n)
         self.start = np.concatenate([[0], np.cumsum(self.count)[:-1]])
-        self.flat = np.concatenate(lists).astype(np.int64)
         self.edges = None  # uniform: every neighbour alike
         if weight == "linear":
-            owner = np.repeat(np.arange(len(lists)), self.count)
             d = np.linalg.norm(pairs.xy[self.flat] - pairs.pose_xy[owner], axis=1)
             # The own pair keeps a weight even when its geotag is off the pose.
             w = np.where(self.flat == owner, 1.0, np.clip(1 - d / radius, 0, 1))
@@ -97,7 +96,7 @@ class BatchDraw:
             raise CvgraphError(
                 f"train.street_negatives: {cfg.street_negatives} is not in [0, 0.5]"
             )
-        self.cfg = cfg
+        self.negative_radius = cfg.negative_radius
         self.xy = torch.from_numpy(pairs.xy).float()
         self.pose_xy = torch.from_numpy(pairs.pose_xy).float()
         self.near = self.street = None
@@ -114,7 +113,7 @@ class BatchDraw:
     def __call__(self, idx: np.ndarray, gen: torch.Generator):
         aidx = idx if self.near is None else self.near.draw(idx, gen)
         if self.street is None:
-            same = torch.cdist(self.xy[aidx], self.xy[aidx]) < self.cfg.negative_radius
+            same = torch.cdist(self.xy[aidx], self.xy[aidx]) < self.negative_radius
             return idx, aidx, same
         # The last n_street items: street negatives of the first ones, each
         # with its own aerial image; whatever lies within a positive's reach
