@@ -130,11 +130,11 @@ class TrainConfig:
     positive_weight: str = "uniform"  # uniform | linear (∝ 1 - distance / radius)
     hard_fraction: float | None = None  # keep only the hardest share of the terms
     street_negatives: float = 0.0  # share of a batch: pairs 10-60 m past the positives
+    mined_negatives: float = 0.0  # share: each epoch's far-off (>100 m) confusions
     kmeans_init: bool = True  # NetVLAD centroids from k-means on backbone features
     augment: bool = True
     photometric_jitter: float = 0.0  # per-image gain/offset change (see train)
-    # More synthcity cities (own seeds, every pose trained on; synthcity only)
-    other_cities: int = 0
+    other_cities: int = 0  # more synthcity cities (own seeds), every pose trained on
     other_city_extra_poses: int = 1454  # with its 2546-pose drive: 4000 pairs
     val_poses: int = 300  # training-only poses held out for validation recall
     threads: int = 2

@@ -1,6 +1,7 @@
 """A training step's batch: which aerial image is each ground image's
-positive (neighbour positives), which pairs join it as street negatives, and
-which items of the batch are not one another's negatives."""
+positive (neighbour positives), which pairs join it as street negatives or
+mined negatives, and which items of the batch are not one another's
+negatives."""
 
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ from .pairs import Pairs
 SAME_HEADING_DEG = 30.0  # positives' cameras face within this of the pair's own
 POSITIVE_WEIGHTS = ("uniform", "linear")
 STREET_NEGATIVE_RING_M = (10.0, 50.0)  # past the positives: starts at, is wide
+MINED_NEGATIVE_MIN_M = 100.0  # a mined confusion lies at least this far off
+MINED_PER_PAIR = 10  # confusions kept per pair, one drawn at a time
 
 
 class NearbyAerial:
@@ -83,8 +86,10 @@ class NearbyAerial:
 
 class BatchDraw:
     """A step's ground and aerial indices and its same-place mask: the
-    neighbour positives (``positive_radius``, ``positive_weight``) and the
-    street negatives (``street_negatives``) of a ``TrainConfig``."""
+    neighbour positives (``positive_radius``, ``positive_weight``), the
+    street negatives (``street_negatives``) and the mined negatives
+    (``mined_negatives``, once ``mine`` has been given descriptors) of a
+    ``TrainConfig``."""
 
     def __init__(self, pairs: Pairs, cfg):
         if cfg.positive_weight != "uniform" and not cfg.positive_radius:
@@ -96,29 +101,65 @@ class BatchDraw:
             raise CvgraphError(
                 f"train.street_negatives: {cfg.street_negatives} is not in [0, 0.5]"
             )
+        mined = cfg.mined_negatives
+        if not 0 <= mined <= 0.5 or cfg.street_negatives + mined > 0.5:
+            raise CvgraphError(
+                f"train.mined_negatives: {mined} is not in [0, 0.5] or, with "
+                f"train.street_negatives ({cfg.street_negatives}), sums past 0.5"
+            )
         self.negative_radius = cfg.negative_radius
         self.xy = torch.from_numpy(pairs.xy).float()
         self.pose_xy = torch.from_numpy(pairs.pose_xy).float()
         self.near = self.street = None
         if cfg.positive_radius:
             self.near = NearbyAerial(pairs, cfg.positive_radius, cfg.positive_weight)
+        self.reach = max(cfg.positive_radius, cfg.negative_radius)
         self.n_street = round(cfg.street_negatives * cfg.batch_size)
         if self.n_street:
             # Past the positives along the same street (a ring around the
             # pose): the network is taught where one place ends.
-            self.reach = max(cfg.positive_radius, cfg.negative_radius)
             lo = self.reach + STREET_NEGATIVE_RING_M[0]
             self.street = NearbyAerial(pairs, lo + STREET_NEGATIVE_RING_M[1], inner=lo)
+        self.n_mined = round(mined * cfg.batch_size)
+        self.confusers = None  # (n, MINED_PER_PAIR) pair indices, from mine()
+
+    def mine(self, ground: np.ndarray, aerial: np.ndarray, chunk: int = 1024) -> None:
+        """For each pair, the ``MINED_PER_PAIR`` aerial images nearest its
+        ground descriptor among those geotagged at least
+        ``MINED_NEGATIVE_MIN_M`` from its pose: the network's far-off
+        confusions as it is now (descriptors L2-normalised, row = pair)."""
+        n = len(ground)
+        m = min(MINED_PER_PAIR, n)
+        out = np.empty((n, m), np.int64)
+        pose, geotag = self.pose_xy.numpy(), self.xy.numpy()
+        for s in range(0, n, chunk):
+            rows = slice(s, min(n, s + chunk))
+            sim = ground[rows] @ aerial.T
+            d = np.linalg.norm(pose[rows, None] - geotag[None], axis=2)
+            sim[d < MINED_NEGATIVE_MIN_M] = -np.inf
+            top = np.argpartition(-sim, m - 1, axis=1)[:, :m]
+            # A pose with fewer than m far images: its own pair (masked).
+            far = np.take_along_axis(sim, top, 1) > -np.inf
+            out[rows] = np.where(far, top, np.arange(rows.start, rows.stop)[:, None])
+        self.confusers = out
 
     def __call__(self, idx: np.ndarray, gen: torch.Generator):
         aidx = idx if self.near is None else self.near.draw(idx, gen)
-        if self.street is None:
+        if self.street is None and not self.n_mined:
             same = torch.cdist(self.xy[aidx], self.xy[aidx]) < self.negative_radius
             return idx, aidx, same
-        # The last n_street items: street negatives of the first ones, each
-        # with its own aerial image; whatever lies within a positive's reach
-        # of a pose is not its negative.
+        # The last n_street items: street negatives of the first ones, and
+        # the n_mined before them their mined confusions, each with its own
+        # aerial image; whatever lies within a positive's reach of a pose is
+        # not its negative.
         idx, aidx, n = idx.copy(), aidx.copy(), self.n_street
-        idx[-n:] = aidx[-n:] = self.street.draw(idx[:n], gen)
+        if n:
+            idx[-n:] = aidx[-n:] = self.street.draw(idx[:n], gen)
+        if self.n_mined and self.confusers is not None:
+            k = self.n_mined
+            u = torch.rand(k, generator=gen, dtype=torch.float64).numpy()
+            col = (u * self.confusers.shape[1]).astype(np.int64)
+            tail = slice(len(idx) - n - k, len(idx) - n)
+            idx[tail] = aidx[tail] = self.confusers[idx[:k], col]
         same = torch.cdist(self.pose_xy[idx], self.xy[aidx]) < self.reach
         return idx, aidx, same

@@ -147,7 +147,11 @@ def run_hash(cfg, data_key: str) -> str:
     settings.pop("shipped")
     if settings["positive_radius"] == 0:  # off: the keys of models made before it
         settings.pop("positive_radius")
-    for key, off in (("positive_weight", "uniform"), ("street_negatives", 0.0)):
+    for key, off in (
+        ("positive_weight", "uniform"),
+        ("street_negatives", 0.0),
+        ("mined_negatives", 0.0),
+    ):
         if settings[key] == off:  # the keys of models made before it
             settings.pop(key)
     if settings.get("positive_radius"):
@@ -215,6 +219,8 @@ def train(
     this_call = 0.0  # the budget is per call: a resumed run gets it afresh
     for epoch in range(start_epoch, cfg.epochs):
         t0 = time.perf_counter()
+        if draw.n_mined and epoch > 0:  # the first epoch's network knows nothing
+            draw.mine(embed(model, g_all, "ground"), embed(model, a_all, "aerial"))
         model.train()
         order = torch.randperm(len(pairs), generator=gen).numpy()
         losses = []

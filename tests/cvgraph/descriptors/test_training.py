@@ -185,6 +185,52 @@ def test_street_negatives_join_a_batch_from_the_ring_past_the_same_place_rule():
         BatchDraw(pairs, _cfg(positive_weight="linear"))
 
 
+def test_mined_negatives_are_the_nearest_far_off_descriptors_and_join_the_tail():
+    # Five pairs on a line; pair 0's ground descriptor lies nearest aerial 1
+    # (20 m off: too near to count), then aerial 3 (300 m), then 4, then 2.
+    xy = np.array([[0.0, 0], [20, 0], [150, 0], [300, 0], [450, 0]])
+    blank = np.zeros((len(xy), 1, 1, 3), np.uint8)
+    pairs = Pairs(blank, blank, xy, xy.copy(), np.zeros(len(xy)))
+    unit = lambda a: a / np.linalg.norm(a, axis=1, keepdims=True)  # noqa: E731
+    angle = np.deg2rad([0, 5, 80, 20, 40])
+    aerial = unit(np.c_[np.cos(angle), np.sin(angle)]).astype(np.float32)
+    ground = aerial.copy()
+    cfg = _cfg(batch_size=4, mined_negatives=0.25)
+    draw = BatchDraw(pairs, cfg)
+    gen = torch.Generator().manual_seed(0)
+    # Before mining (the first epoch) the batch is drawn as without it.
+    idx, aidx, same = draw(np.array([0, 2, 3, 4]), gen)
+    assert idx.tolist() == [0, 2, 3, 4] and (aidx == idx).all()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr("cvgraph.descriptors.batches.MINED_PER_PAIR", 2)
+        draw.mine(ground, aerial)
+    # Pair 0: aerial 1 is 20 m off; of the rest, 3 (15° off) and 4 (35°).
+    assert sorted(draw.confusers[0].tolist()) == [3, 4]
+    # Pair 1 (20 m): 3 and 4 too (5 at 15° and 35°, 2 at 75°).
+    assert sorted(draw.confusers[1].tolist()) == [3, 4]
+    seen = set()
+    for _ in range(100):
+        idx, aidx, same = draw(np.array([0, 2, 1, 2]), gen)
+        assert idx[:3].tolist() == [0, 2, 1] and (aidx == idx).all()
+        seen.add(int(idx[3]))
+        # Pose 1 lies 20 m from geotag 0, past the 10 m rule: no same place.
+        assert not (same & ~torch.eye(4, dtype=torch.bool)).any()
+    assert seen == {3, 4}
+    with pytest.raises(CvgraphError, match="mined_negatives"):
+        BatchDraw(pairs, _cfg(mined_negatives=0.3, street_negatives=0.25))
+    assert train_mod.run_hash(cfg, "d") != train_mod.run_hash(_cfg(batch_size=4), "d")
+
+
+def test_training_with_mined_negatives_is_deterministic(tmp_path):
+    pairs = _toy_pairs(n=16, seed=2)
+    cfg = _cfg(epochs=2, batch_size=8, mined_negatives=0.25)
+    train(pairs, None, cfg, tmp_path / "a", progress=False)
+    train(pairs, None, cfg, tmp_path / "b", progress=False)
+    wa = load_file(str(tmp_path / "a" / "model.safetensors"))
+    wb = load_file(str(tmp_path / "b" / "model.safetensors"))
+    assert all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
 def test_neighbour_positives_when_on_are_part_of_a_models_identity():
     assert train_mod.run_hash(_cfg(positive_radius=15.0), "d") != train_mod.run_hash(
         _cfg(), "d"
