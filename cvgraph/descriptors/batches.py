@@ -155,7 +155,7 @@ class BatchDraw:
         idx, aidx, n = idx.copy(), aidx.copy(), self.n_street
         if n:
             idx[-n:] = aidx[-n:] = self.street.draw(idx[:n], gen)
-        if self.n_mined and self.confusers is not None:
+        if self.confusers is not None:  # mined since the second epoch
             k = self.n_mined
             u = torch.rand(k, generator=gen, dtype=torch.float64).numpy()
             col = (u * self.confusers.shape[1]).astype(np.int64)
