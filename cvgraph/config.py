@@ -101,6 +101,9 @@ class SynthCityConfig:
     extra_min_distance: float = 50.0  # m
     pairing_sigma: float = pf.PAPER_PAIRING_SIGMA  # m per axis: |noise| 4.58 ± 2.39 m
     roof_matches_facade: float = 0.8  # probability a roof shares its facade's material
+    # The land beyond the outer streets cut into plots, one per outer junction,
+    # each with its own district and park roll (else one block for the rim)
+    rim_plots: bool = False
     # Each capture's own exposure (gain 1 ± this) and white balance (± a third):
     # ground and aerial images come from different cameras at different hours.
     capture_exposure: float = 0.0

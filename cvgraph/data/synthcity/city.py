@@ -89,14 +89,20 @@ class City:
 
 
 def build_city(
-    layout: Layout, size_m: float, rng: np.random.Generator, roof_matches: float
+    layout: Layout,
+    size_m: float,
+    rng: np.random.Generator,
+    roof_matches: float,
+    rim_plots: bool = False,
 ) -> City:
     """The city's maps around its street ``layout`` (``streets.street_layout``);
-    the same ``rng`` state gives the same city."""
+    the same ``rng`` state gives the same city. ``rim_plots``: the varied
+    style's land beyond the outer streets cut into plots (the grid style has
+    none)."""
     if layout.grid is None:
         from .varied import build_varied_city
 
-        return build_varied_city(layout.graph, size_m, rng, roof_matches)
+        return build_varied_city(layout.graph, size_m, rng, roof_matches, rim_plots)
     return build_grid_city(layout, size_m, rng, roof_matches)
 
 

@@ -58,8 +58,18 @@ def aerial_variant(altitude: float, pitch: float) -> str:
     return f"alt{round(altitude)}_pitch{round(pitch)}"
 
 
+# Settings added after generator 4 that leave a city as it was when off: they
+# enter the hash only when on, so the cities (and the shipped network) made
+# before them keep their keys.
+_HASHED_WHEN_SET = {"rim_plots": False}
+
+
 def config_hash(cfg) -> str:
-    blob = json.dumps(dataclasses.asdict(cfg), sort_keys=True).encode()
+    fields = dataclasses.asdict(cfg)
+    for key, off in _HASHED_WHEN_SET.items():
+        if fields.get(key) == off:
+            del fields[key]
+    blob = json.dumps(fields, sort_keys=True).encode()
     return hashlib.sha256(blob + GENERATOR.encode()).hexdigest()[:12]
 
 
@@ -76,7 +86,9 @@ def plan(cfg):
 def world(cfg):
     """City, drive, geotags: the same for every variant of one configuration."""
     layout, drive, (city_rng, rng) = plan(cfg)
-    city = build_city(layout, cfg.size_m, city_rng, cfg.roof_matches_facade)
+    city = build_city(
+        layout, cfg.size_m, city_rng, cfg.roof_matches_facade, cfg.rim_plots
+    )
     poses_xy = np.vstack([drive.route.xy, drive.extra.xy])
     geotags = poses_xy + rng.normal(0, cfg.pairing_sigma, poses_xy.shape)
     return city, drive, geotags, rng

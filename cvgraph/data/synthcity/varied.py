@@ -132,11 +132,41 @@ def _lots(blocks, n_blocks, inset, districts, kinds, rng):
     return lot, lot_district, np.array(lot_depth), park_blocks
 
 
+def _rim_blocks(blocks: np.ndarray) -> np.ndarray:
+    """The labels of the blocks touching the map's edge (beyond the outer
+    streets), 0 (not a block) left out."""
+    edge = np.unique(np.r_[blocks[0], blocks[-1], blocks[:, 0], blocks[:, -1]])
+    return edge[edge > 0]
+
+
+def _rim_cuts(streets: StreetGraph, inner: np.ndarray) -> np.ndarray:
+    """Paths 3 m wide that cut the land beyond the outer streets (the blocks
+    touching the map's edge) into plots, one per outer junction (the part of
+    the rim nearest it), so that each plot gets a district, park roll and lot
+    depth of its own instead of one for the whole rim."""
+    _, blocks = cv2.connectedComponents(inner.astype(np.uint8), connectivity=4)
+    rim = np.isin(blocks, _rim_blocks(blocks))
+    r, c = np.nonzero(rim)
+    nearest = np.full(inner.shape, -1, np.int32)
+    nearest[r, c] = cKDTree(streets.nodes).query(np.c_[c, r])[1]
+    # A pixel whose right or lower neighbour is nearer another junction: the
+    # set separates the plots under 4-connectivity; widened to a path.
+    cut = np.zeros(inner.shape, bool)
+    cut[:, :-1] |= (nearest[:, :-1] != nearest[:, 1:]) & rim[:, :-1] & rim[:, 1:]
+    cut[:-1] |= (nearest[:-1] != nearest[1:]) & rim[:-1] & rim[1:]
+    return cv2.dilate(cut.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+
+
 def build_varied_city(
-    streets: StreetGraph, size_m: float, rng: np.random.Generator, roof_matches: float
+    streets: StreetGraph,
+    size_m: float,
+    rng: np.random.Generator,
+    roof_matches: float,
+    rim_plots: bool = False,
 ) -> City:
     """A varied city around ``streets``; the same ``rng`` state gives the same
-    city."""
+    city. ``rim_plots`` cuts the land beyond the outer streets into plots
+    (``_rim_cuts``)."""
     n = round(size_m)
     districts, kinds = district_map(rng, n)
     road, marks, median, tone = _roads(streets, n, districts, kinds, rng)
@@ -144,6 +174,8 @@ def build_varied_city(
     to_road = cv2.distanceTransform((~road).astype(np.uint8), cv2.DIST_L2, 5)
     sidewalk = ~road & ~water & (to_road <= 2.5)
     inner = ~road & ~sidewalk & ~water & ~median
+    if rim_plots:
+        inner &= ~_rim_cuts(streets, inner)
     n_blocks, blocks = cv2.connectedComponents(inner.astype(np.uint8), connectivity=4)
     inset = cv2.distanceTransform(inner.astype(np.uint8), cv2.DIST_L2, 5)
     lot, lot_district, lot_depth, park_blocks = _lots(
@@ -184,7 +216,7 @@ def build_varied_city(
     if park_blocks and rng.random() < 0.5:  # one park block is a paved square
         # Never the land beyond the outer streets (a block on the map's edge):
         # paved, it made a kilometre of edge road look alike (generator 4).
-        rim = np.unique(np.r_[blocks[0], blocks[-1], blocks[:, 0], blocks[:, -1]])
+        rim = _rim_blocks(blocks)
         inland = [b for b in park_blocks if b not in rim]
         square = np.isin(blocks, inland[:1]) & inner
         kind[square] = PLAZA

@@ -265,3 +265,51 @@ def test_each_capture_keeps_its_own_exposure():
         (gain > 0.8 * (1 - 0.2 / 3) - 0.01) & (gain < 1.2 * (1 + 0.2 / 3) + 0.01)
     ).all()
     assert (a == a[0, 0]).all()  # one gain per channel for the whole image
+
+
+def test_rim_plots_cut_the_land_beyond_the_outer_streets_one_plot_per_junction():
+    import cv2
+
+    from cvgraph.data.synthcity.streets import StreetGraph
+    from cvgraph.data.synthcity.varied import _rim_blocks, _rim_cuts
+
+    # A ring of four streets, 6 m wide, with a junction at each corner of a
+    # 100 m map: the land outside the ring is one block, the inside another.
+    corners = np.array([[30.0, 30.0], [70.0, 30.0], [70.0, 70.0], [30.0, 70.0]])
+    ends = [(0, 1), (1, 2), (2, 3), (3, 0)]
+    lines = [np.linspace(corners[a], corners[b], 41) for a, b in ends]
+    graph = StreetGraph(corners, ends, lines, np.full(4, 6.0))
+    road = np.zeros((100, 100), np.uint8)
+    for line in lines:
+        cv2.polylines(road, [line.astype(np.int32)], False, 1, thickness=6)
+    inner = road == 0
+    cut = _rim_cuts(graph, inner)
+    assert not cut[35:65, 35:65].any()  # the inland block is left whole
+    _, blocks = cv2.connectedComponents((inner & ~cut).astype(np.uint8), connectivity=4)
+    outside = _rim_blocks(blocks)
+    assert len(outside) == 4  # one plot per corner junction
+    # Each plot is the part of the rim nearest its own junction.
+    for k, (x, y) in enumerate(corners):
+        r, c = np.nonzero(np.isin(blocks, outside))
+        near = (
+            np.hypot(c - x, r - y)
+            < np.hypot(c[:, None] - corners[:, 0], r[:, None] - corners[:, 1]).min(1)
+            + 1e-9
+        )
+        assert len(np.unique(blocks[r[near], c[near]])) == 1, k
+
+
+def test_rim_plots_off_keeps_the_cities_and_their_keys():
+    from cvgraph.data.synthcity.make import config_hash
+
+    cfg = SynthCityConfig(seed=2)
+    on = dataclasses.replace(cfg, rim_plots=True)
+    assert config_hash(cfg) == "48be5011f142"  # generator 4's key for seed 2
+    assert config_hash(on) != config_hash(cfg)
+    layout, _, (rng_off, _) = plan(cfg)
+    _, _, (rng_on, _) = plan(on)
+    off = build_city(layout, cfg.size_m, rng_off, cfg.roof_matches_facade)
+    cut = build_city(layout, cfg.size_m, rng_on, cfg.roof_matches_facade, True)
+    # Seed 2's western strip (x < 60 m) was a park along its whole length.
+    assert (off.kind[:, :60] == BUILDING).mean() < 0.1
+    assert (cut.kind[:, :60] == BUILDING).mean() > 0.3
