@@ -101,9 +101,7 @@ class SynthCityConfig:
     extra_min_distance: float = 50.0  # m
     pairing_sigma: float = pf.PAPER_PAIRING_SIGMA  # m per axis: |noise| 4.58 ± 2.39 m
     roof_matches_facade: float = 0.8  # probability a roof shares its facade's material
-    # The land beyond the outer streets cut into plots, one per outer junction,
-    # each with its own district and park roll (else one block for the rim)
-    rim_plots: bool = False
+    rim_plots: bool = False  # the land beyond the outer streets cut into plots
     # Each capture's own exposure (gain 1 ± this) and white balance (± a third):
     # ground and aerial images come from different cameras at different hours.
     capture_exposure: float = 0.0
@@ -384,9 +382,8 @@ def _merge(obj: Any, data: Any, where: str, source: str) -> None:
         coerced = _coerce(value, hints[key], f"{source}: {path}")
         if path in _CHOICES and coerced not in _CHOICES[path]:
             options = ", ".join(_CHOICES[path])
-            raise CvgraphError(
-                f"{source}: {path} must be one of {options}, got {value!r}"
-            )
+            msg = f"{source}: {path} must be one of {options}, got {value!r}"
+            raise CvgraphError(msg)
         setattr(obj, key, coerced)
 
 

@@ -141,9 +141,10 @@ def _rim_blocks(blocks: np.ndarray) -> np.ndarray:
 
 def _rim_cuts(streets: StreetGraph, inner: np.ndarray) -> np.ndarray:
     """Paths 3 m wide that cut the land beyond the outer streets (the blocks
-    touching the map's edge) into plots, one per outer junction (the part of
-    the rim nearest it), so that each plot gets a district, park roll and lot
-    depth of its own instead of one for the whole rim."""
+    touching the map's edge) into plots, each the part of it nearest one
+    street junction (mostly the outer ones), so that each plot gets a
+    district, park roll and lot depth of its own instead of one for the
+    whole rim."""
     _, blocks = cv2.connectedComponents(inner.astype(np.uint8), connectivity=4)
     rim = np.isin(blocks, _rim_blocks(blocks))
     r, c = np.nonzero(rim)
