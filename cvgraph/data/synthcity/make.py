@@ -58,18 +58,24 @@ def aerial_variant(altitude: float, pitch: float) -> str:
     return f"alt{round(altitude)}_pitch{round(pitch)}"
 
 
-# Settings added after generator 4 that leave a city as it was when off: they
-# enter the hash only when on, so the cities (and the shipped network) made
-# before them keep their keys.
-_HASHED_WHEN_SET = {"rim_plots": False}
+# Settings added after generator 4 that leave a city as it was when off: the
+# city's identity (its folder's hash, its manifest's config, and so the
+# networks' dataset keys) holds them only when on, so the cities and the
+# shipped network made before them keep their keys.
+_NAMED_WHEN_SET = {"rim_plots": False}
+
+
+def identity(cfg) -> dict:
+    """``cfg`` as a dict, less the later settings that are off."""
+    fields = dataclasses.asdict(cfg)
+    for key, off in _NAMED_WHEN_SET.items():
+        if fields.get(key) == off:
+            del fields[key]
+    return fields
 
 
 def config_hash(cfg) -> str:
-    fields = dataclasses.asdict(cfg)
-    for key, off in _HASHED_WHEN_SET.items():
-        if fields.get(key) == off:
-            del fields[key]
-    blob = json.dumps(fields, sort_keys=True).encode()
+    blob = json.dumps(identity(cfg), sort_keys=True).encode()
     return hashlib.sha256(blob + GENERATOR.encode()).hexdigest()[:12]
 
 
@@ -150,7 +156,7 @@ def _write_base(cfg, target: Path) -> None:
             "imu": IMU_NOTE,
             "source": {
                 "generator": GENERATOR,
-                "config": dataclasses.asdict(cfg),
+                "config": identity(cfg),
                 "seed": cfg.seed,
             },
         }

@@ -299,6 +299,17 @@ def test_rim_plots_cut_the_land_beyond_the_outer_streets_one_plot_per_junction()
         assert len(np.unique(blocks[r[near], c[near]])) == 1, k
 
 
+def test_rim_plots_off_leaves_the_manifest_as_generator_4_wrote_it(tiny_city):
+    # The networks' dataset keys hash the manifest's source: a setting that
+    # is off must not appear there, or every cached network (and the shipped
+    # one) would stop serving the city it was trained on.
+    import json
+
+    source = json.loads((tiny_city / "manifest.json").read_text())["source"]
+    assert "rim_plots" not in source["config"]
+    assert SynthCityConfig(**source["config"]) == TINY_CITY
+
+
 def test_rim_plots_off_keeps_the_cities_and_their_keys():
     from cvgraph.data.synthcity.make import config_hash
 
