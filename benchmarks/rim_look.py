@@ -17,16 +17,7 @@ from world_hashes import seeds
 from cvgraph.config import load_config
 from cvgraph.data.synthcity.city import BUILDING
 from cvgraph.data.synthcity.make import world
-
-
-def longest_run(flags: np.ndarray) -> int:
-    """The longest run of True in ``flags``."""
-    padded = np.r_[False, flags, False].astype(np.int8)
-    starts, ends = (
-        np.flatnonzero(np.diff(padded) == 1),
-        np.flatnonzero(np.diff(padded) == -1),
-    )
-    return int((ends - starts).max()) if starts.size else 0
+from cvgraph.evidence.accuracy import bad_runs
 
 
 def bare_edge(seed: int, rim_plots: bool, depth: int, style: str) -> tuple[int, float]:
@@ -47,7 +38,9 @@ def bare_edge(seed: int, rim_plots: bool, depth: int, style: str) -> tuple[int, 
         ~b[:depth].any(0),
         ~b[-depth:].any(0),
     ]
-    return max(longest_run(s) for s in sides), float(np.mean([s.mean() for s in sides]))
+    return max(int(bad_runs(s).max(initial=0)) for s in sides), float(
+        np.mean([s.mean() for s in sides])
+    )
 
 
 def main() -> None:

@@ -289,13 +289,10 @@ def test_rim_plots_cut_the_land_beyond_the_outer_streets_one_plot_per_junction()
     outside = _rim_blocks(blocks)
     assert len(outside) == 4  # one plot per corner junction
     # Each plot is the part of the rim nearest its own junction.
-    for k, (x, y) in enumerate(corners):
-        r, c = np.nonzero(np.isin(blocks, outside))
-        near = (
-            np.hypot(c - x, r - y)
-            < np.hypot(c[:, None] - corners[:, 0], r[:, None] - corners[:, 1]).min(1)
-            + 1e-9
-        )
+    r, c = np.nonzero(np.isin(blocks, outside))
+    to_corner = np.hypot(c[:, None] - corners[:, 0], r[:, None] - corners[:, 1])
+    for k in range(len(corners)):
+        near = to_corner[:, k] < to_corner.min(1) + 1e-9
         assert len(np.unique(blocks[r[near], c[near]])) == 1, k
 
 
